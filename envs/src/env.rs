@@ -1,0 +1,110 @@
+//! The [`Env`] trait and the data it exchanges.
+
+use std::collections::BTreeMap;
+
+use crate::{EnvError, Space};
+
+/// An action for one env.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Action {
+    /// A point of a Box action space, flattened.
+    Box(Vec<f64>),
+    /// An index into a Discrete action space.
+    Discrete(usize),
+}
+
+/// Return and length of one finished episode, counted on raw rewards.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeStats {
+    /// Sum of the episode's (undiscounted, unnormalised) rewards.
+    pub episode_return: f64,
+    /// Number of steps in the episode.
+    pub length: usize,
+}
+
+/// Extra information an env hands back, like Gymnasium's `info` dict.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Info {
+    /// Set by [`crate::wrappers::RecordEpisodeStatistics`] on the step that ends an episode.
+    pub episode: Option<EpisodeStats>,
+    /// Named scalar values the env reports (MuJoCo's `x_position`, say).
+    pub values: BTreeMap<String, f64>,
+}
+
+/// What [`Env::reset`] returns.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reset {
+    /// The first observation of the episode.
+    pub obs: Vec<f64>,
+    /// Extra information.
+    pub info: Info,
+}
+
+/// What [`Env::step`] returns.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Step {
+    /// The observation after the action.
+    pub obs: Vec<f64>,
+    /// The reward for the transition.
+    pub reward: f64,
+    /// The episode reached a terminal state: the next state has value 0.
+    pub terminated: bool,
+    /// The episode was cut short (a time limit): the next state still has a value.
+    pub truncated: bool,
+    /// Extra information.
+    pub info: Info,
+}
+
+impl Step {
+    /// Whether the episode is over, for either reason.
+    pub fn done(&self) -> bool {
+        self.terminated || self.truncated
+    }
+}
+
+/// An environment with Gymnasium's semantics.
+///
+/// Envs are `Send` so a vector of them can move between threads; they are stepped from one
+/// thread at a time.
+pub trait Env: Send {
+    /// The env's id, as given to [`crate::make`] (`"CartPole-v1"`); used in error messages.
+    fn id(&self) -> &str;
+
+    /// The space observations belong to.
+    fn observation_space(&self) -> &Space;
+
+    /// The space actions must belong to.
+    fn action_space(&self) -> &Space;
+
+    /// Starts a new episode. `Some(seed)` re-seeds the env's RNG; `None` continues it.
+    fn reset(&mut self, seed: Option<u64>) -> Result<Reset, EnvError>;
+
+    /// Takes one step with `action`.
+    fn step(&mut self, action: &Action) -> Result<Step, EnvError>;
+
+    /// The episode length after which [`crate::wrappers::TimeLimit`] truncates, if any.
+    fn max_episode_steps(&self) -> Option<usize> {
+        None
+    }
+}
+
+impl<E: Env + ?Sized> Env for Box<E> {
+    fn id(&self) -> &str {
+        (**self).id()
+    }
+    fn observation_space(&self) -> &Space {
+        (**self).observation_space()
+    }
+    fn action_space(&self) -> &Space {
+        (**self).action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Result<Reset, EnvError> {
+        (**self).reset(seed)
+    }
+    fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
+        (**self).step(action)
+    }
+    fn max_episode_steps(&self) -> Option<usize> {
+        (**self).max_episode_steps()
+    }
+}

@@ -1,0 +1,51 @@
+use crate::{Action, BoxSpace, Env, EnvError, Reset, Space, Step};
+
+/// Clips a Box action into the action space's bounds before the env sees it, like Gymnasium's
+/// `ClipAction`. Discrete actions pass through unchanged.
+///
+/// The learner keeps the raw (unclipped) sample for its log-probability; only the env sees
+/// the clipped one.
+pub struct ClipAction<E> {
+    env: E,
+    bounds: Option<BoxSpace>,
+}
+
+impl<E: Env> ClipAction<E> {
+    /// Wraps `env`.
+    pub fn new(env: E) -> Self {
+        let bounds = env.action_space().as_box().cloned();
+        Self { env, bounds }
+    }
+}
+
+impl<E: Env> Env for ClipAction<E> {
+    fn id(&self) -> &str {
+        self.env.id()
+    }
+    fn observation_space(&self) -> &Space {
+        self.env.observation_space()
+    }
+    fn action_space(&self) -> &Space {
+        self.env.action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Result<Reset, EnvError> {
+        self.env.reset(seed)
+    }
+    fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
+        match (action, &self.bounds) {
+            (Action::Box(a), Some(bounds)) => {
+                if a.len() != bounds.flat_dim() {
+                    return Err(EnvError::InvalidAction {
+                        env: self.env.id().to_string(),
+                        reason: format!("expected {} values, got {}", bounds.flat_dim(), a.len()),
+                    });
+                }
+                self.env.step(&Action::Box(bounds.clip(a)))
+            }
+            _ => self.env.step(action),
+        }
+    }
+    fn max_episode_steps(&self) -> Option<usize> {
+        self.env.max_episode_steps()
+    }
+}

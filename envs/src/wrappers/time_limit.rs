@@ -1,0 +1,59 @@
+use crate::{Action, Env, EnvError, Reset, Space, Step};
+
+/// Truncates an episode after `max_episode_steps` steps, like Gymnasium's `TimeLimit`.
+///
+/// A step that reaches the limit has `truncated = true`; if the env also terminated on that
+/// step, `terminated` stays true as well.
+pub struct TimeLimit<E> {
+    env: E,
+    max_episode_steps: usize,
+    elapsed: usize,
+}
+
+impl<E: Env> TimeLimit<E> {
+    /// Wraps `env`, truncating after `max_episode_steps` steps.
+    ///
+    /// # Panics
+    /// If `max_episode_steps` is 0.
+    pub fn new(env: E, max_episode_steps: usize) -> Self {
+        assert!(max_episode_steps > 0, "TimeLimit needs max_episode_steps > 0");
+        Self { env, max_episode_steps, elapsed: 0 }
+    }
+
+    /// The wrapped env.
+    pub fn inner(&self) -> &E {
+        &self.env
+    }
+
+    /// The wrapped env, mutably.
+    pub fn inner_mut(&mut self) -> &mut E {
+        &mut self.env
+    }
+}
+
+impl<E: Env> Env for TimeLimit<E> {
+    fn id(&self) -> &str {
+        self.env.id()
+    }
+    fn observation_space(&self) -> &Space {
+        self.env.observation_space()
+    }
+    fn action_space(&self) -> &Space {
+        self.env.action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Result<Reset, EnvError> {
+        self.elapsed = 0;
+        self.env.reset(seed)
+    }
+    fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
+        let mut step = self.env.step(action)?;
+        self.elapsed += 1;
+        if self.elapsed >= self.max_episode_steps {
+            step.truncated = true;
+        }
+        Ok(step)
+    }
+    fn max_episode_steps(&self) -> Option<usize> {
+        Some(self.max_episode_steps)
+    }
+}

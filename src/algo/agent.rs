@@ -1,0 +1,99 @@
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::tensor::{Device, Gradients, Tensor, TensorData};
+
+use super::clip::clip_grad_norm;
+use crate::nn::{Actor, Critic};
+
+/// The learner's state: actor and critic on an autodiff device, each with its own Adam.
+pub struct Agent {
+    /// The policy network.
+    pub actor: Actor,
+    /// The value network.
+    pub critic: Critic,
+    actor_optim: ModuleOptimizer,
+    critic_optim: ModuleOptimizer,
+    /// Learning rate of the actor's Adam.
+    pub policy_lr: f64,
+    /// Learning rate of the critic's Adam.
+    pub value_lr: f64,
+    /// Each network's gradients are clipped to this global L2 norm.
+    pub max_grad_norm: f64,
+}
+
+impl Agent {
+    /// An agent with fresh Adam optimizers (betas 0.9, 0.999; the given epsilon).
+    pub fn new(actor: Actor, critic: Critic, policy_lr: f64, value_lr: f64, adam_epsilon: f64, max_grad_norm: f64) -> Self {
+        let adam = || AdamConfig::new().with_epsilon(adam_epsilon as f32).init();
+        Self { actor, critic, actor_optim: adam(), critic_optim: adam(), policy_lr, value_lr, max_grad_norm }
+    }
+
+    /// Full-batch mean squared error of the critic against `returns`.
+    ///
+    /// # Shapes
+    /// `obs: [batch, obs_dim]`, `returns: [batch]` -> `[1]`.
+    pub fn value_loss(&self, obs: Tensor<2>, returns: Tensor<1>) -> Tensor<1> {
+        (self.critic.forward(obs) - returns).powi_scalar(2).mean()
+    }
+
+    /// Clips the actor's gradients in `grads` and takes one Adam step; returns the norm before
+    /// clipping.
+    pub fn step_actor(&mut self, grads: &mut Gradients) -> f64 {
+        let mut params = GradientsParams::from_module(grads, &self.actor);
+        let norm = clip_grad_norm(&self.actor, &mut params, self.max_grad_norm);
+        self.actor = self.actor_optim.step(self.policy_lr, self.actor.clone(), params);
+        norm
+    }
+
+    /// Clips the critic's gradients in `grads` and takes one Adam step; returns the norm before
+    /// clipping.
+    pub fn step_critic(&mut self, grads: &mut Gradients) -> f64 {
+        let mut params = GradientsParams::from_module(grads, &self.critic);
+        let norm = clip_grad_norm(&self.critic, &mut params, self.max_grad_norm);
+        self.critic = self.critic_optim.step(self.value_lr, self.critic.clone(), params);
+        norm
+    }
+}
+
+/// A batch of transitions as tensors on the agent's (autodiff) device.
+#[derive(Clone, Debug)]
+pub struct Batch {
+    /// Normalised observations, `[len, obs_dim]`.
+    pub obs: Tensor<2>,
+    /// Raw sampled actions, `[len, act_dim]`.
+    pub actions: Tensor<2>,
+    /// GAE advantages, `[len]`.
+    pub advantages: Tensor<1>,
+    /// Value targets, `[len]`.
+    pub returns: Tensor<1>,
+    /// Number of transitions.
+    pub len: usize,
+}
+
+impl Batch {
+    /// Puts flat, row-major data on `device`.
+    ///
+    /// # Panics
+    /// If the lengths do not agree.
+    pub fn new(obs: &[f32], actions: &[f32], advantages: &[f64], returns: &[f64], device: &Device) -> Self {
+        let len = advantages.len();
+        assert!(len > 0 && returns.len() == len && obs.len() % len == 0 && actions.len() % len == 0);
+        let f32s = |v: &[f64]| v.iter().map(|x| *x as f32).collect::<Vec<_>>();
+        Self {
+            obs: Tensor::from_data(TensorData::new(obs.to_vec(), [len, obs.len() / len]), device),
+            actions: Tensor::from_data(TensorData::new(actions.to_vec(), [len, actions.len() / len]), device),
+            advantages: Tensor::from_data(TensorData::new(f32s(advantages), [len]), device),
+            returns: Tensor::from_data(TensorData::new(f32s(returns), [len]), device),
+            len,
+        }
+    }
+}
+
+/// Reads a one-element tensor as `f64`.
+pub(crate) fn scalar(t: Tensor<1>) -> f64 {
+    t.into_scalar::<f32>() as f64
+}
+
+/// Reads a tensor's values as `f32`s.
+pub fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
+    t.into_data().convert::<f32>().try_into_vec::<f32>().expect("f32 tensor data")
+}

@@ -1,0 +1,109 @@
+use burn::tensor::{Int, Tensor, TensorData};
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::agent::{scalar, to_vec};
+use super::{Agent, Batch, PolicyUpdate, UpdateStats, ratio_stats};
+
+/// Proximal policy optimisation with the clipped surrogate objective, as the paper's baseline.
+///
+/// Each update: `epochs` passes over the batch in shuffled minibatches; on each minibatch one
+/// Adam step for the actor on `-mean(min(r A, clip(r, 1 - eps, 1 + eps) A))` and one for the
+/// critic on `mean((V - R)^2)`, each network's gradient clipped to a global L2 norm. No
+/// advantage normalisation, no entropy bonus.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Ppo {
+    /// Passes over the batch per iteration.
+    pub epochs: usize,
+    /// Transitions per minibatch.
+    pub minibatch_size: usize,
+    /// Clip range epsilon of the probability ratio.
+    pub clip_epsilon: f64,
+}
+
+impl Default for Ppo {
+    fn default() -> Self {
+        Self { epochs: 10, minibatch_size: 64, clip_epsilon: 0.2 }
+    }
+}
+
+impl Ppo {
+    /// Checks the settings against the batch size.
+    pub fn validate(&self, batch_size: usize) -> Result<(), String> {
+        if self.epochs == 0 {
+            return Err("algo.epochs must be at least 1 (the paper uses 10)".into());
+        }
+        if self.minibatch_size == 0 || self.minibatch_size > batch_size {
+            return Err(format!(
+                "algo.minibatch_size must be between 1 and the batch size num_envs * num_steps = {batch_size} (the paper uses 64)"
+            ));
+        }
+        if !(self.clip_epsilon > 0.0 && self.clip_epsilon < 1.0) {
+            return Err("algo.clip_epsilon must lie in (0, 1) (the paper uses 0.2)".into());
+        }
+        Ok(())
+    }
+}
+
+impl PolicyUpdate for Ppo {
+    fn update(&self, agent: &mut Agent, batch: &Batch, rng: &mut ChaCha8Rng) -> UpdateStats {
+        let device = batch.obs.device();
+        let old_dist = agent.actor.forward(batch.obs.clone());
+        let old_log_prob = old_dist.log_prob(batch.actions.clone()).detach();
+        let entropy = scalar(old_dist.mean_entropy().detach());
+        let value_loss_before = scalar(agent.value_loss(batch.obs.clone(), batch.returns.clone()).detach());
+
+        let eps = self.clip_epsilon;
+        let mut order: Vec<i64> = (0..batch.len as i64).collect();
+        let (mut policy_loss, mut kl, mut clipped, mut p_norm, mut v_norm) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut ratio_max, mut ratio_min) = (f64::NEG_INFINITY, f64::INFINITY);
+        let mut minibatches = 0usize;
+        for _ in 0..self.epochs {
+            order.shuffle(rng);
+            for chunk in order.chunks(self.minibatch_size) {
+                let idx = Tensor::<1, Int>::from_data(TensorData::new(chunk.to_vec(), [chunk.len()]), &device);
+                let obs = batch.obs.clone().select(0, idx.clone());
+                let actions = batch.actions.clone().select(0, idx.clone());
+                let adv = batch.advantages.clone().select(0, idx.clone());
+                let returns = batch.returns.clone().select(0, idx.clone());
+                let old = old_log_prob.clone().select(0, idx);
+
+                let log_ratio = agent.actor.forward(obs.clone()).log_prob(actions) - old;
+                let ratio = log_ratio.clone().exp();
+                let unclipped = ratio.clone() * adv.clone();
+                let clipped_obj = ratio.clone().clamp(1.0 - eps, 1.0 + eps) * adv;
+                let pg_loss = unclipped.min_pair(clipped_obj).mean().neg();
+                let v_loss = agent.value_loss(obs, returns);
+                let mut grads = (pg_loss.clone() + v_loss).backward();
+                p_norm += agent.step_actor(&mut grads);
+                v_norm += agent.step_critic(&mut grads);
+
+                policy_loss += scalar(pg_loss);
+                let log_ratio = to_vec(log_ratio.detach());
+                let (mx, mn, k) = ratio_stats(&log_ratio);
+                ratio_max = ratio_max.max(mx);
+                ratio_min = ratio_min.min(mn);
+                kl += k;
+                clipped += log_ratio.iter().filter(|lr| ((**lr as f64).exp() - 1.0).abs() > eps).count() as f64
+                    / log_ratio.len() as f64;
+                minibatches += 1;
+            }
+        }
+        let m = minibatches as f64;
+        let value_loss_after = scalar(agent.value_loss(batch.obs.clone(), batch.returns.clone()).detach());
+        UpdateStats {
+            policy_loss: policy_loss / m,
+            value_loss_before,
+            value_loss_after,
+            entropy,
+            approx_kl: kl / m,
+            ratio_max,
+            ratio_min,
+            clip_fraction: Some(clipped / m),
+            policy_grad_norm: p_norm / m,
+            value_grad_norm: v_norm / m,
+        }
+    }
+}

@@ -1,0 +1,39 @@
+//! critic: vanilla policy gradient with a well-trained critic (VPG-K) and PPO, on Burn.
+//!
+//! "Improving Value Estimation Critically Enhances Vanilla Policy Gradient" (Wang, Zhang, Gao,
+//! ICML 2025) shows that VPG matches PPO on MuJoCo once its critic takes 50 to 100 gradient
+//! steps per iteration. critic implements both algorithms on one machinery: a rollout buffer
+//! with GAE, observation normalisation and global gradient clipping, the paper's
+//! hyperparameters as defaults.
+//!
+//! ```no_run
+//! use critic::{Trainer, TrainConfig, algo::{Algo, Vpg}};
+//!
+//! let config = TrainConfig { env: "Pendulum-v1".into(), algo: Algo::Vpg(Vpg { value_steps: 50 }), ..Default::default() };
+//! let envs = critic_envs::make_vec(&config.env, config.num_envs).unwrap();
+//! let mut trainer = Trainer::new(config, envs, burn::tensor::Device::flex()).unwrap();
+//! trainer.train(|stats| println!("{} {:?}", stats.env_steps, stats.episode_return)).unwrap();
+//! ```
+#![warn(missing_docs)]
+
+pub mod algo;
+pub mod buffer;
+pub mod checkpoint;
+pub mod config;
+pub mod device;
+pub mod eval;
+pub mod logger;
+pub mod nn;
+pub mod policy;
+pub mod presets;
+pub mod run;
+pub mod trainer;
+
+pub use burn;
+pub use critic_envs as envs;
+
+pub use algo::{Algo, Ppo, Vpg};
+pub use config::{ConfigError, TrainConfig};
+pub use policy::{ActMode, Policy};
+pub use run::{RunSummary, run};
+pub use trainer::{IterationStats, TrainError, Trainer};

@@ -1,0 +1,20 @@
+//! The policy (actor) and value (critic) networks, and their initialisation.
+//!
+//! Both are `[64, 64]` tanh MLPs by default, initialised as in the paper's code: orthogonal
+//! weights with gain sqrt(2) for hidden layers, 0.01 for the policy's output layer and 1.0 for
+//! the value output, zero biases, and a state-independent log-std initialised to -0.5.
+//! Initialisation draws from a seeded ChaCha RNG on the CPU, so the same seed gives the same
+//! networks on every backend.
+
+mod actor;
+mod critic;
+mod distribution;
+mod init;
+mod mlp;
+
+pub use actor::{Actor, ActorConfig, PolicyOutput};
+pub use critic::{Critic, CriticConfig};
+pub use distribution::{categorical_entropy, categorical_log_prob, gaussian_entropy, gaussian_log_prob};
+pub use init::orthogonal;
+pub(crate) use init::standard_normal;
+pub use mlp::Mlp;

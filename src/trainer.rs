@@ -1,0 +1,364 @@
+//! The on-policy loop shared by VPG and PPO: collect a rollout, compute GAE, update, report.
+//!
+//! One [`Trainer::iteration`]:
+//! 1. `num_steps` steps of all envs with the current stochastic policy. Observations are
+//!    normalised by the running statistics, updated with each batch the envs return before it
+//!    is used. The raw Gaussian sample is stored; the env receives it clipped to the bounds.
+//! 2. GAE with the critic as it stands before the update, bootstrapping truncated episodes from
+//!    their final observation and the rollout's end from the next observation.
+//! 3. The algorithm's update ([`crate::algo::PolicyUpdate`]).
+//!
+//! Conversion between env data (`f64` rows) and tensors happens here and nowhere else.
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use burn::module::Module;
+use burn::tensor::{Device, Tensor, TensorData};
+use critic_envs::{Action, Env, EnvError, ObsNormalizer, Space, VecEnv};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::algo::{Agent, Batch, PolicyUpdate, UpdateStats, to_vec};
+use crate::buffer::{RolloutBuffer, explained_variance};
+use crate::config::{ConfigError, TrainConfig};
+use crate::eval::{EvalStats, evaluate};
+use crate::nn::PolicyOutput;
+
+/// What can stop training.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    /// The config is not valid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// An env failed (including a NaN observation or reward).
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// The envs do not fit the config or each other.
+    #[error("{0}")]
+    Setup(String),
+    /// A run folder or checkpoint could not be written or read.
+    #[error("{0}")]
+    Io(String),
+}
+
+/// Diagnostics of one iteration: one row of `progress.csv`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct IterationStats {
+    /// 1-based iteration number.
+    pub iteration: u64,
+    /// Env steps taken so far, all envs together.
+    pub env_steps: u64,
+    /// Episodes that ended during this iteration's rollout.
+    pub episodes: usize,
+    /// Mean raw return of those episodes, if any ended.
+    pub episode_return: Option<f64>,
+    /// Mean length of those episodes, if any ended.
+    pub episode_length: Option<f64>,
+    /// Explained variance of the rollout's values with respect to the value targets.
+    pub explained_variance: f64,
+    /// The update's diagnostics.
+    pub update: UpdateStats,
+    /// Evaluation, on the iterations that evaluate.
+    pub eval: Option<EvalStats>,
+    /// Env steps per second over rollout and update.
+    pub steps_per_second: f64,
+    /// Seconds spent collecting the rollout.
+    pub rollout_seconds: f64,
+    /// Seconds spent in the update.
+    pub update_seconds: f64,
+}
+
+/// RNG streams of a run, all derived from its seed.
+fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut r = ChaCha8Rng::seed_from_u64(seed);
+    r.set_stream(stream);
+    r
+}
+
+/// Trains an agent on a vector of envs with one config.
+pub struct Trainer {
+    config: TrainConfig,
+    envs: VecEnv,
+    eval_env: Option<Box<dyn Env>>,
+    normalizer: ObsNormalizer,
+    agent: Agent,
+    device: Device,
+    buffer: RolloutBuffer,
+    /// Normalised observations the next step acts on, `[num_envs, obs_dim]`.
+    obs: Vec<f64>,
+    action_rng: ChaCha8Rng,
+    update_rng: ChaCha8Rng,
+    iteration: u64,
+    env_steps: u64,
+    recent_returns: VecDeque<f64>,
+}
+
+impl Trainer {
+    /// A trainer for `config` on `envs` (which must have `config.num_envs` envs), computing on
+    /// `device` (a plain device; autodiff is switched on here). Resets the envs with the
+    /// config's seed.
+    pub fn new(config: TrainConfig, mut envs: VecEnv, device: Device) -> Result<Self, TrainError> {
+        config.validate()?;
+        if envs.num_envs() != config.num_envs {
+            return Err(TrainError::Setup(format!(
+                "the config asks for num_envs = {} but the vector env has {}",
+                config.num_envs,
+                envs.num_envs()
+            )));
+        }
+        let obs_space = envs.observation_space().clone();
+        if !matches!(obs_space, Space::Box(_)) {
+            return Err(TrainError::Setup(format!(
+                "env `{}` has observation space {}; critic needs a Box",
+                envs.id(),
+                obs_space.describe()
+            )));
+        }
+        let obs_dim = envs.obs_dim();
+        let action_space = envs.action_space().clone();
+        let act_dim = action_space.flat_dim();
+
+        let train_device = device.clone().autodiff();
+        let mut init_rng = rng(config.seed, 0);
+        let actor = config.actor.init(obs_dim, &action_space, &mut init_rng, &train_device);
+        let critic = config.critic.init(obs_dim, &mut init_rng, &train_device);
+        let agent = Agent::new(actor, critic, config.policy_lr, config.value_lr, config.adam_epsilon, config.max_grad_norm);
+
+        let mut normalizer = ObsNormalizer::new(obs_dim);
+        normalizer.clip = config.obs_clip;
+        let mut obs = envs.reset(config.seed)?;
+        if config.normalize_observations {
+            normalizer.update_and_normalize(&mut obs);
+        }
+        let buffer = RolloutBuffer::new(config.num_steps, config.num_envs, obs_dim, act_dim);
+        Ok(Self {
+            action_rng: rng(config.seed, 1),
+            update_rng: rng(config.seed, 2),
+            config,
+            envs,
+            eval_env: None,
+            normalizer,
+            agent,
+            device,
+            buffer,
+            obs,
+            iteration: 0,
+            env_steps: 0,
+            recent_returns: VecDeque::new(),
+        })
+    }
+
+    /// Evaluates on `env` every `config.eval_interval` iterations.
+    pub fn with_eval_env(mut self, env: Box<dyn Env>) -> Self {
+        self.eval_env = Some(env);
+        self
+    }
+
+    /// The run's config.
+    pub fn config(&self) -> &TrainConfig {
+        &self.config
+    }
+
+    /// The agent (networks and optimizers).
+    pub fn agent(&self) -> &Agent {
+        &self.agent
+    }
+
+    /// The observation normaliser.
+    pub fn normalizer(&self) -> &ObsNormalizer {
+        &self.normalizer
+    }
+
+    /// The vector env.
+    pub fn envs(&self) -> &VecEnv {
+        &self.envs
+    }
+
+    /// Iterations done so far.
+    pub fn iterations_done(&self) -> u64 {
+        self.iteration
+    }
+
+    /// Env steps taken so far.
+    pub fn env_steps(&self) -> u64 {
+        self.env_steps
+    }
+
+    /// Whether `total_steps` have been taken.
+    pub fn is_done(&self) -> bool {
+        self.iteration >= self.config.iterations()
+    }
+
+    /// Mean return of the last (up to) 20 finished episodes.
+    pub fn recent_return(&self) -> Option<f64> {
+        (!self.recent_returns.is_empty()).then(|| self.recent_returns.iter().sum::<f64>() / self.recent_returns.len() as f64)
+    }
+
+    /// Trains until `total_steps`, calling `on_iteration` after each iteration.
+    pub fn train(&mut self, mut on_iteration: impl FnMut(&IterationStats)) -> Result<(), TrainError> {
+        while !self.is_done() {
+            let stats = self.iteration()?;
+            on_iteration(&stats);
+        }
+        Ok(())
+    }
+
+    /// One iteration: rollout, GAE, update.
+    pub fn iteration(&mut self) -> Result<IterationStats, TrainError> {
+        let start = Instant::now();
+        let (episodes, episode_return, episode_length, last_values) = self.collect()?;
+        let rollout_seconds = start.elapsed().as_secs_f64();
+
+        let update_start = Instant::now();
+        let adv = self.buffer.advantages(&last_values, self.config.gamma, self.config.gae_lambda);
+        let explained_variance = explained_variance(&self.buffer.values, &adv.returns);
+        let batch = Batch::new(&self.buffer.obs, &self.buffer.actions, &adv.advantages, &adv.returns, &self.device.clone().autodiff());
+        let update = self.config.algo.update(&mut self.agent, &batch, &mut self.update_rng);
+        let update_seconds = update_start.elapsed().as_secs_f64();
+
+        self.iteration += 1;
+        let eval = match &mut self.eval_env {
+            Some(env) if self.config.eval_interval > 0 && (self.iteration % self.config.eval_interval as u64 == 0 || self.iteration == self.config.iterations()) => {
+                let normalizer = self.config.normalize_observations.then_some(&self.normalizer);
+                let seed = self.config.seed.wrapping_add(1_000_003);
+                Some(evaluate(env.as_mut(), &self.agent.actor.valid(), &self.agent.critic.valid(), normalizer, &self.device, self.config.eval_episodes, seed, self.config.gamma)?)
+            }
+            _ => None,
+        };
+        Ok(IterationStats {
+            iteration: self.iteration,
+            env_steps: self.env_steps,
+            episodes,
+            episode_return,
+            episode_length,
+            explained_variance,
+            update,
+            eval,
+            steps_per_second: self.config.batch_size() as f64 / (rollout_seconds + update_seconds),
+            rollout_seconds,
+            update_seconds,
+        })
+    }
+
+    /// Fills the buffer; returns the episodes that ended (count, mean return, mean length) and
+    /// the values of the observations after the last step.
+    fn collect(&mut self) -> Result<(usize, Option<f64>, Option<f64>, Vec<f64>), TrainError> {
+        let actor = self.agent.actor.valid();
+        let critic = self.agent.critic.valid();
+        let (n, obs_dim) = (self.envs.num_envs(), self.envs.obs_dim());
+        let action_space = self.envs.action_space().clone();
+        let (mut count, mut ret_sum, mut len_sum) = (0usize, 0.0, 0.0);
+        self.buffer.clear();
+        let mut obs_f32 = Vec::with_capacity(n * obs_dim);
+        for _ in 0..self.config.num_steps {
+            obs_f32.clear();
+            obs_f32.extend(self.obs.iter().map(|x| *x as f32));
+            let obs_t = Tensor::<2>::from_data(TensorData::new(obs_f32.clone(), [n, obs_dim]), &self.device);
+            let values = to_f64(critic.forward(obs_t.clone()));
+            let (raw, actions) = sample_actions(&actor.forward(obs_t), &action_space, &mut self.action_rng);
+            let step = self.envs.step(&actions)?;
+            self.env_steps += n as u64;
+
+            let mut final_values = vec![0.0; n];
+            let truncated: Vec<usize> = (0..n).filter(|&i| step.truncated[i] && !step.terminated[i]).collect();
+            if !truncated.is_empty() {
+                let mut finals: Vec<f64> = truncated.iter().flat_map(|&i| step.final_obs[i].clone().expect("a truncated step has a final observation")).collect();
+                if self.config.normalize_observations {
+                    self.normalizer.normalize(&mut finals);
+                }
+                let t = Tensor::<2>::from_data(TensorData::new(finals.iter().map(|x| *x as f32).collect::<Vec<_>>(), [truncated.len(), obs_dim]), &self.device);
+                for (&i, v) in truncated.iter().zip(to_f64(critic.forward(t))) {
+                    final_values[i] = v;
+                }
+            }
+            for ep in step.episodes.iter().flatten() {
+                count += 1;
+                ret_sum += ep.episode_return;
+                len_sum += ep.length as f64;
+                if self.recent_returns.len() == 20 {
+                    self.recent_returns.pop_front();
+                }
+                self.recent_returns.push_back(ep.episode_return);
+            }
+            self.buffer.push(&obs_f32, &raw, &values, &step.rewards, &step.terminated, &step.truncated, &final_values);
+            self.obs = step.obs;
+            if self.config.normalize_observations {
+                self.normalizer.update_and_normalize(&mut self.obs);
+            }
+        }
+        let obs_t = Tensor::<2>::from_data(TensorData::new(self.obs.iter().map(|x| *x as f32).collect::<Vec<_>>(), [n, obs_dim]), &self.device);
+        let last_values = to_f64(critic.forward(obs_t));
+        let mean = |s: f64| (count > 0).then(|| s / count as f64);
+        Ok((count, mean(ret_sum), mean(len_sum), last_values))
+    }
+
+    /// Saves the actor, critic and normaliser into `dir` (see [`crate::run`] for the layout).
+    pub fn save_checkpoint(&self, dir: &std::path::Path) -> Result<(), TrainError> {
+        crate::checkpoint::save(dir, &self.agent.actor, &self.agent.critic, &self.normalizer, self.config.normalize_observations)
+    }
+}
+
+fn to_f64(t: Tensor<1>) -> Vec<f64> {
+    to_vec(t).into_iter().map(f64::from).collect()
+}
+
+/// Samples one action per row of the policy's output: returns the raw samples as stored in
+/// the buffer (`[n, act_dim]`) and the env actions.
+pub(crate) fn sample_actions<R: Rng>(dist: &PolicyOutput, space: &Space, rng: &mut R) -> (Vec<f32>, Vec<Action>) {
+    match dist {
+        PolicyOutput::Gaussian { mean, log_std } => {
+            let [n, act] = mean.dims();
+            let mean = to_vec(mean.clone());
+            let std: Vec<f64> = to_vec(log_std.clone()).iter().map(|l| (*l as f64).exp()).collect();
+            let noise = crate::nn::standard_normal(rng, n * act);
+            let raw: Vec<f32> = (0..n * act).map(|k| (mean[k] as f64 + std[k % act] * noise[k]) as f32).collect();
+            let actions = raw.chunks(act).map(|a| Action::Box(a.iter().map(|x| *x as f64).collect())).collect();
+            (raw, actions)
+        }
+        PolicyOutput::Categorical { logits } => {
+            let [n, k] = logits.dims();
+            let logits = to_vec(logits.clone());
+            let mut raw = Vec::with_capacity(n);
+            let mut actions = Vec::with_capacity(n);
+            debug_assert!(matches!(space, Space::Discrete(m) if *m == k));
+            for row in logits.chunks(k) {
+                let max = row.iter().fold(f32::NEG_INFINITY, |m, x| m.max(*x)) as f64;
+                let weights: Vec<f64> = row.iter().map(|x| (*x as f64 - max).exp()).collect();
+                let total: f64 = weights.iter().sum();
+                let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * total;
+                let mut acc = 0.0;
+                let mut choice = k - 1;
+                for (i, w) in weights.iter().enumerate() {
+                    acc += w;
+                    if u < acc {
+                        choice = i;
+                        break;
+                    }
+                }
+                raw.push(choice as f32);
+                actions.push(Action::Discrete(choice));
+            }
+            (raw, actions)
+        }
+    }
+}
+
+/// The deterministic action of each row: the Gaussian mean, or the most likely discrete action.
+pub(crate) fn mode_actions(dist: &PolicyOutput) -> Vec<Action> {
+    match dist {
+        PolicyOutput::Gaussian { mean, .. } => {
+            let [_, act] = mean.dims();
+            let mean = to_vec(mean.clone());
+            mean.chunks(act).map(|a| Action::Box(a.iter().map(|x| *x as f64).collect())).collect()
+        }
+        PolicyOutput::Categorical { logits } => {
+            let [_, k] = logits.dims();
+            let logits = to_vec(logits.clone());
+            logits
+                .chunks(k)
+                .map(|row| Action::Discrete(row.iter().enumerate().fold(0, |best, (i, x)| if *x > row[best] { i } else { best })))
+                .collect()
+        }
+    }
+}
