@@ -130,7 +130,13 @@ impl RolloutBuffer {
         assert!(!self.is_full(), "rollout buffer is full");
         assert_eq!(obs.len(), n * self.obs_dim);
         assert_eq!(actions.len(), n * self.act_dim);
-        for s in [values.len(), rewards.len(), terminated.len(), truncated.len(), final_values.len()] {
+        for s in [
+            values.len(),
+            rewards.len(),
+            terminated.len(),
+            truncated.len(),
+            final_values.len(),
+        ] {
             assert_eq!(s, n);
         }
         self.obs.extend_from_slice(obs);
@@ -167,13 +173,24 @@ impl RolloutBuffer {
                     last_values[e]
                 };
                 let delta = self.rewards[i] + gamma * next_value - self.values[i];
-                let carry = if done { 0.0 } else { gamma * gae_lambda * next_advantage };
+                let carry = if done {
+                    0.0
+                } else {
+                    gamma * gae_lambda * next_advantage
+                };
                 advantages[i] = delta + carry;
                 next_advantage = advantages[i];
             }
         }
-        let returns = advantages.iter().zip(&self.values).map(|(a, v)| a + v).collect();
-        Advantages { advantages, returns }
+        let returns = advantages
+            .iter()
+            .zip(&self.values)
+            .map(|(a, v)| a + v)
+            .collect();
+        Advantages {
+            advantages,
+            returns,
+        }
     }
 }
 
@@ -197,10 +214,24 @@ mod tests {
     use super::*;
 
     /// A buffer of one env with the given rewards, values and flags.
-    fn single_env(rewards: &[f64], values: &[f64], term: &[bool], trunc: &[bool], finals: &[f64]) -> RolloutBuffer {
+    fn single_env(
+        rewards: &[f64],
+        values: &[f64],
+        term: &[bool],
+        trunc: &[bool],
+        finals: &[f64],
+    ) -> RolloutBuffer {
         let mut b = RolloutBuffer::new(rewards.len(), 1, 1, 1);
         for t in 0..rewards.len() {
-            b.push(&[0.0], &[0.0], &[values[t]], &[rewards[t]], &[term[t]], &[trunc[t]], &[finals[t]]);
+            b.push(
+                &[0.0],
+                &[0.0],
+                &[values[t]],
+                &[rewards[t]],
+                &[term[t]],
+                &[trunc[t]],
+                &[finals[t]],
+            );
         }
         b
     }
@@ -214,7 +245,8 @@ mod tests {
         let last = 10.0;
         let adv = b.advantages(&[last], g, 1.0);
         for t in 0..4 {
-            let ret: f64 = (t..4).map(|k| g.powi((k - t) as i32) * r[k]).sum::<f64>() + g.powi((4 - t) as i32) * last;
+            let ret: f64 = (t..4).map(|k| g.powi((k - t) as i32) * r[k]).sum::<f64>()
+                + g.powi((4 - t) as i32) * last;
             assert!((adv.advantages[t] - (ret - v[t])).abs() < 1e-12, "t={t}");
             assert!((adv.returns[t] - ret).abs() < 1e-12);
         }
@@ -238,14 +270,25 @@ mod tests {
         let r = [1.0, 1.0, 1.0];
         let v = [5.0, 6.0, 7.0];
         // Step 1 is truncated: its bootstrap is V(final obs) = 8, not V(s_2) = 7.
-        let b = single_env(&r, &v, &[false, false, false], &[false, true, false], &[0.0, 8.0, 0.0]);
+        let b = single_env(
+            &r,
+            &v,
+            &[false, false, false],
+            &[false, true, false],
+            &[0.0, 8.0, 0.0],
+        );
         let adv = b.advantages(&[3.0], g, l);
         let d2 = 1.0 + g * 3.0 - 7.0;
         let d1 = 1.0 + g * 8.0 - 6.0;
         let d0 = 1.0 + g * 6.0 - 5.0;
         let want = [d0 + g * l * d1, d1, d2];
         for t in 0..3 {
-            assert!((adv.advantages[t] - want[t]).abs() < 1e-12, "t={t}: {} vs {}", adv.advantages[t], want[t]);
+            assert!(
+                (adv.advantages[t] - want[t]).abs() < 1e-12,
+                "t={t}: {} vs {}",
+                adv.advantages[t],
+                want[t]
+            );
         }
     }
 
@@ -261,7 +304,15 @@ mod tests {
         // Two envs: env 0 always rewards 1, env 1 always 0; values 0.
         let mut b = RolloutBuffer::new(3, 2, 1, 1);
         for _ in 0..3 {
-            b.push(&[0.0, 0.0], &[0.0, 0.0], &[0.0, 0.0], &[1.0, 0.0], &[false; 2], &[false; 2], &[0.0; 2]);
+            b.push(
+                &[0.0, 0.0],
+                &[0.0, 0.0],
+                &[0.0, 0.0],
+                &[1.0, 0.0],
+                &[false; 2],
+                &[false; 2],
+                &[0.0; 2],
+            );
         }
         let adv = b.advantages(&[0.0, 0.0], 0.5, 1.0);
         assert_eq!(adv.advantages, vec![1.75, 0.0, 1.5, 0.0, 1.0, 0.0]);

@@ -46,12 +46,20 @@ fn io(what: &str, path: &Path, e: impl std::fmt::Display) -> TrainError {
 
 fn save_module<M: Module>(module: M, path: &Path) -> Result<(), TrainError> {
     let t = tmp(path);
-    module.save_file(&t).map_err(|e| io("write", &t, format!("{e:?}")))?;
+    module
+        .save_file(&t)
+        .map_err(|e| io("write", &t, format!("{e:?}")))?;
     std::fs::rename(&t, path).map_err(|e| io("write", path, e))
 }
 
 /// Writes actor, critic and (when `with_normalizer`) the normaliser into `dir`.
-pub fn save(dir: &Path, actor: &Actor, critic: &Critic, normalizer: &ObsNormalizer, with_normalizer: bool) -> Result<(), TrainError> {
+pub fn save(
+    dir: &Path,
+    actor: &Actor,
+    critic: &Critic,
+    normalizer: &ObsNormalizer,
+    with_normalizer: bool,
+) -> Result<(), TrainError> {
     std::fs::create_dir_all(dir).map_err(|e| io("create", dir, e))?;
     save_module(actor.clone(), &dir.join(ACTOR_FILE))?;
     save_module(critic.clone(), &dir.join(CRITIC_FILE))?;
@@ -78,7 +86,10 @@ pub fn load_spaces(dir: &Path) -> Result<Spaces, TrainError> {
 /// Loads weights from `path` into `module`, which must have the same architecture.
 pub fn load_module<M: Module>(module: M, path: &Path) -> Result<M, TrainError> {
     if !path.exists() {
-        return Err(TrainError::Io(format!("checkpoint file {} does not exist", path.display())));
+        return Err(TrainError::Io(format!(
+            "checkpoint file {} does not exist",
+            path.display()
+        )));
     }
     module.try_load_file(path).map_err(|e| {
         TrainError::Io(format!(

@@ -118,7 +118,10 @@ impl TrainConfig {
         let id = critic_envs::resolve_id(env);
         let mut config = match crate::presets::find(algo, id) {
             Some(text) => Self::from_toml(text, &format!("preset configs/{algo}/{id}.toml"))?,
-            None => Self { algo: default_algo(algo)?, ..Self::default() },
+            None => Self {
+                algo: default_algo(algo)?,
+                ..Self::default()
+            },
         };
         config.env = env.to_string();
         Ok(config)
@@ -126,13 +129,18 @@ impl TrainConfig {
 
     /// Parses TOML; `origin` names the source in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, ConfigError> {
-        toml::from_str(text).map_err(|e| ConfigError::Parse { origin: origin.into(), message: e.to_string() })
+        toml::from_str(text).map_err(|e| ConfigError::Parse {
+            origin: origin.into(),
+            message: e.to_string(),
+        })
     }
 
     /// Reads a TOML file.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ConfigError::Read { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
         Self::from_toml(&text, &path.display().to_string())
     }
 
@@ -170,15 +178,25 @@ impl TrainConfig {
             return bad(format!("gamma must lie in (0, 1] (got {})", self.gamma));
         }
         if !(0.0..=1.0).contains(&self.gae_lambda) {
-            return bad(format!("gae_lambda must lie in [0, 1] (got {})", self.gae_lambda));
+            return bad(format!(
+                "gae_lambda must lie in [0, 1] (got {})",
+                self.gae_lambda
+            ));
         }
-        for (name, v) in [("policy_lr", self.policy_lr), ("value_lr", self.value_lr), ("adam_epsilon", self.adam_epsilon)] {
+        for (name, v) in [
+            ("policy_lr", self.policy_lr),
+            ("value_lr", self.value_lr),
+            ("adam_epsilon", self.adam_epsilon),
+        ] {
             if !(v > 0.0 && v.is_finite()) {
                 return bad(format!("{name} must be a positive number (got {v})"));
             }
         }
         if !(self.max_grad_norm > 0.0) {
-            return bad(format!("max_grad_norm must be positive (got {})", self.max_grad_norm));
+            return bad(format!(
+                "max_grad_norm must be positive (got {})",
+                self.max_grad_norm
+            ));
         }
         if !(self.obs_clip > 0.0) {
             return bad(format!("obs_clip must be positive (got {})", self.obs_clip));
@@ -192,7 +210,9 @@ impl TrainConfig {
         if self.eval_interval > 0 && self.eval_episodes == 0 {
             return bad("eval_episodes must be at least 1 when eval_interval is set (0 turns evaluation off)".into());
         }
-        self.algo.validate(self.batch_size()).map_err(ConfigError::Invalid)
+        self.algo
+            .validate(self.batch_size())
+            .map_err(ConfigError::Invalid)
     }
 }
 
@@ -201,7 +221,9 @@ pub fn default_algo(name: &str) -> Result<Algo, ConfigError> {
     match name {
         "vpg" => Ok(Algo::Vpg(Vpg::default())),
         "ppo" => Ok(Algo::Ppo(Ppo::default())),
-        other => Err(ConfigError::Invalid(format!("unknown algo `{other}`; known algos: vpg, ppo"))),
+        other => Err(ConfigError::Invalid(format!(
+            "unknown algo `{other}`; known algos: vpg, ppo"
+        ))),
     }
 }
 
@@ -213,39 +235,85 @@ mod tests {
     fn defaults_are_the_papers_table() {
         let c = TrainConfig::default();
         assert_eq!((c.num_envs, c.num_steps, c.batch_size()), (16, 128, 2048));
-        assert_eq!((c.gamma, c.gae_lambda, c.max_grad_norm, c.adam_epsilon), (0.99, 0.95, 1.0, 1e-8));
+        assert_eq!(
+            (c.gamma, c.gae_lambda, c.max_grad_norm, c.adam_epsilon),
+            (0.99, 0.95, 1.0, 1e-8)
+        );
         assert_eq!((c.policy_lr, c.value_lr), (3e-4, 3e-4));
         assert_eq!(c.actor.hidden, vec![64, 64]);
         assert_eq!(c.actor.log_std_init, -0.5);
-        assert_eq!(Ppo::default(), Ppo { epochs: 10, minibatch_size: 64, clip_epsilon: 0.2 });
+        assert_eq!(
+            Ppo::default(),
+            Ppo {
+                epochs: 10,
+                minibatch_size: 64,
+                clip_epsilon: 0.2
+            }
+        );
         assert!(c.normalize_observations);
         c.validate().unwrap();
     }
 
     #[test]
     fn toml_round_trips_and_partial_files_take_defaults() {
-        let c = TrainConfig { algo: Algo::Ppo(Ppo::default()), seed: 7, ..Default::default() };
+        let c = TrainConfig {
+            algo: Algo::Ppo(Ppo::default()),
+            seed: 7,
+            ..Default::default()
+        };
         assert_eq!(TrainConfig::from_toml(&c.to_toml(), "test").unwrap(), c);
-        let partial = TrainConfig::from_toml("env = \"CartPole-v1\"\n[algo]\nname = \"vpg\"\nvalue_steps = 3\n", "t").unwrap();
+        let partial = TrainConfig::from_toml(
+            "env = \"CartPole-v1\"\n[algo]\nname = \"vpg\"\nvalue_steps = 3\n",
+            "t",
+        )
+        .unwrap();
         assert_eq!(partial.algo, Algo::Vpg(Vpg { value_steps: 3 }));
         assert_eq!(partial.num_envs, 16);
     }
 
     #[test]
     fn unknown_keys_are_errors_that_name_the_key() {
-        for text in ["gama = 0.9", "[algo]\nname = \"vpg\"\nvalue_step = 3", "[actor]\nhiden = [3]"] {
-            let err = TrainConfig::from_toml(text, "f.toml").unwrap_err().to_string();
+        for text in [
+            "gama = 0.9",
+            "[algo]\nname = \"vpg\"\nvalue_step = 3",
+            "[actor]\nhiden = [3]",
+        ] {
+            let err = TrainConfig::from_toml(text, "f.toml")
+                .unwrap_err()
+                .to_string();
             assert!(err.contains("unknown field"), "{err}");
         }
     }
 
     #[test]
     fn bad_values_are_rejected_with_what_is_allowed() {
-        let c = TrainConfig { gamma: 1.5, ..Default::default() };
-        assert!(c.validate().unwrap_err().to_string().contains("gamma must lie in (0, 1]"));
-        let c = TrainConfig { algo: Algo::Ppo(Ppo { minibatch_size: 5000, ..Default::default() }), ..Default::default() };
-        assert!(c.validate().unwrap_err().to_string().contains("minibatch_size"));
-        let c = TrainConfig { algo: Algo::Vpg(Vpg { value_steps: 0 }), ..Default::default() };
+        let c = TrainConfig {
+            gamma: 1.5,
+            ..Default::default()
+        };
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("gamma must lie in (0, 1]")
+        );
+        let c = TrainConfig {
+            algo: Algo::Ppo(Ppo {
+                minibatch_size: 5000,
+                ..Default::default()
+            }),
+            ..Default::default()
+        };
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("minibatch_size")
+        );
+        let c = TrainConfig {
+            algo: Algo::Vpg(Vpg { value_steps: 0 }),
+            ..Default::default()
+        };
         assert!(c.validate().is_err());
     }
 }

@@ -31,7 +31,10 @@ impl Backend {
     pub fn parse(name: &str) -> Result<Self, String> {
         match name {
             "flex" | "cpu" => Ok(Backend::Flex),
-            other => Err(format!("unknown device `{other}`; known devices: {}", Self::NAMES.join(", "))),
+            other => Err(format!(
+                "unknown device `{other}`; known devices: {}",
+                Self::NAMES.join(", ")
+            )),
         }
     }
 }

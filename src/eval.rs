@@ -36,7 +36,13 @@ pub fn evaluate(
             n.normalize(&mut obs);
         }
         let dim = obs.len();
-        Tensor::<2>::from_data(TensorData::new(obs.into_iter().map(|x| x as f32).collect::<Vec<_>>(), [1, dim]), device)
+        Tensor::<2>::from_data(
+            TensorData::new(
+                obs.into_iter().map(|x| x as f32).collect::<Vec<_>>(),
+                [1, dim],
+            ),
+            device,
+        )
     };
     for k in 0..episodes {
         let mut obs = to_tensor(env.reset(Some(seed.wrapping_add(k as u64)))?.obs);
@@ -50,7 +56,11 @@ pub fn evaluate(
                     env: env.id().to_string(),
                     index: 0,
                     step: len as u64 + 1,
-                    what: if step.reward.is_finite() { "observation" } else { "reward" },
+                    what: if step.reward.is_finite() {
+                        "observation"
+                    } else {
+                        "reward"
+                    },
                 }
                 .into());
             }
@@ -68,5 +78,9 @@ pub fn evaluate(
         err_sum += disc - v0;
     }
     let n = episodes.max(1) as f64;
-    Ok(EvalStats { mean_return: ret_sum / n, mean_length: len_sum / n, value_error: err_sum / n })
+    Ok(EvalStats {
+        mean_return: ret_sum / n,
+        mean_length: len_sum / n,
+        value_error: err_sum / n,
+    })
 }

@@ -39,7 +39,12 @@ pub const COLUMNS: [&str; 23] = [
 ];
 
 /// Columns that hold timings, which differ between otherwise identical runs.
-pub const TIMING_COLUMNS: [&str; 4] = ["steps_per_second", "rollout_seconds", "update_seconds", "wall_seconds"];
+pub const TIMING_COLUMNS: [&str; 4] = [
+    "steps_per_second",
+    "rollout_seconds",
+    "update_seconds",
+    "wall_seconds",
+];
 
 /// Writes `progress.csv`.
 pub struct CsvLogger {
@@ -54,8 +59,12 @@ fn opt(v: Option<f64>) -> String {
 impl CsvLogger {
     /// Creates `path` and writes the header.
     pub fn create(path: &Path) -> Result<Self, TrainError> {
-        let file = File::create(path).map_err(|e| TrainError::Io(format!("cannot create {}: {e}", path.display())))?;
-        let mut logger = Self { out: BufWriter::new(file), path: path.to_path_buf() };
+        let file = File::create(path)
+            .map_err(|e| TrainError::Io(format!("cannot create {}: {e}", path.display())))?;
+        let mut logger = Self {
+            out: BufWriter::new(file),
+            path: path.to_path_buf(),
+        };
         logger.line(&COLUMNS.join(","))?;
         Ok(logger)
     }

@@ -86,8 +86,14 @@ fn resolve(cli: &Cli) -> Result<TrainConfig> {
     }
     if let Some(k) = cli.value_steps {
         match &mut config.algo {
-            Algo::Vpg(v) => *v = Vpg { value_steps: k as usize },
-            Algo::Ppo(_) => bail!("--value-steps applies to --algo vpg only; PPO's critic steps follow its epochs and minibatches"),
+            Algo::Vpg(v) => {
+                *v = Vpg {
+                    value_steps: k as usize,
+                }
+            }
+            Algo::Ppo(_) => bail!(
+                "--value-steps applies to --algo vpg only; PPO's critic steps follow its epochs and minibatches"
+            ),
         }
     }
     if let Some(seed) = cli.seed {
@@ -116,7 +122,10 @@ fn main() -> Result<()> {
         print!("{}", config.to_toml());
         return Ok(());
     }
-    let out = cli.out.clone().unwrap_or_else(|| fresh_run_dir(std::path::Path::new("runs"), &config));
+    let out = cli
+        .out
+        .clone()
+        .unwrap_or_else(|| fresh_run_dir(std::path::Path::new("runs"), &config));
 
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
@@ -132,25 +141,51 @@ fn main() -> Result<()> {
     let total = config.iterations() * config.batch_size() as u64;
     let bar = ProgressBar::new(total);
     bar.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} steps  {per_sec}  {msg}")
-            .expect("valid template"),
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} steps  {per_sec}  {msg}",
+        )
+        .expect("valid template"),
     );
-    eprintln!("training {} on {} into {}", config.algo.name(), config.env, out.display());
+    eprintln!(
+        "training {} on {} into {}",
+        config.algo.name(),
+        config.env,
+        out.display()
+    );
     let summary = run(&config, &out, &stop, |trainer, stats| {
         bar.set_position(stats.env_steps);
-        let ret = trainer.recent_return().map_or("-".into(), |r| format!("{r:.1}"));
-        let eval = stats.eval.as_ref().map_or(String::new(), |e| format!("  eval {:.1}", e.mean_return));
-        bar.set_message(format!("return {ret}{eval}  sps {:.0}", stats.steps_per_second));
+        let ret = trainer
+            .recent_return()
+            .map_or("-".into(), |r| format!("{r:.1}"));
+        let eval = stats
+            .eval
+            .as_ref()
+            .map_or(String::new(), |e| format!("  eval {:.1}", e.mean_return));
+        bar.set_message(format!(
+            "return {ret}{eval}  sps {:.0}",
+            stats.steps_per_second
+        ));
     });
     bar.finish_and_clear();
-    let summary = summary.with_context(|| format!("training stopped; what was saved is in {}", out.display()))?;
-    let ret = summary.recent_return.map_or("no episode finished".into(), |r| format!("{r:.2}"));
+    let summary = summary
+        .with_context(|| format!("training stopped; what was saved is in {}", out.display()))?;
+    let ret = summary
+        .recent_return
+        .map_or("no episode finished".into(), |r| format!("{r:.2}"));
     println!(
         "{} after {} env steps ({} iterations{}): recent return {ret}; run folder {}",
-        if summary.stopped_early { "stopped" } else { "done" },
+        if summary.stopped_early {
+            "stopped"
+        } else {
+            "done"
+        },
         summary.env_steps,
         summary.iterations,
-        if summary.stopped_early { ", interrupted" } else { "" },
+        if summary.stopped_early {
+            ", interrupted"
+        } else {
+            ""
+        },
         summary.out_dir.display()
     );
     Ok(())

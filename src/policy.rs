@@ -57,7 +57,14 @@ impl Policy {
         } else {
             None
         };
-        Ok(Self { actor, critic, normalizer, action_space: spaces.action, obs_dim, device: device.clone() })
+        Ok(Self {
+            actor,
+            critic,
+            normalizer,
+            action_space: spaces.action,
+            obs_dim,
+            device: device.clone(),
+        })
     }
 
     /// The action space the policy acts in.
@@ -67,18 +74,30 @@ impl Policy {
 
     fn input(&self, obs: &[f64]) -> Result<Tensor<2>, TrainError> {
         if obs.len() != self.obs_dim {
-            return Err(TrainError::Setup(format!("the policy expects {} observation values, got {}", self.obs_dim, obs.len())));
+            return Err(TrainError::Setup(format!(
+                "the policy expects {} observation values, got {}",
+                self.obs_dim,
+                obs.len()
+            )));
         }
         let mut obs = obs.to_vec();
         if let Some(n) = &self.normalizer {
             n.normalize(&mut obs);
         }
-        let data = TensorData::new(obs.into_iter().map(|x| x as f32).collect::<Vec<_>>(), [1, self.obs_dim]);
+        let data = TensorData::new(
+            obs.into_iter().map(|x| x as f32).collect::<Vec<_>>(),
+            [1, self.obs_dim],
+        );
         Ok(Tensor::from_data(data, &self.device))
     }
 
     /// The action for one raw observation, clipped to the action bounds.
-    pub fn act<R: Rng>(&self, obs: &[f64], mode: ActMode, rng: &mut R) -> Result<Action, TrainError> {
+    pub fn act<R: Rng>(
+        &self,
+        obs: &[f64],
+        mode: ActMode,
+        rng: &mut R,
+    ) -> Result<Action, TrainError> {
         let dist = self.actor.forward(self.input(obs)?);
         let action = match mode {
             ActMode::Deterministic => mode_actions(&dist).remove(0),

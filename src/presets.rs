@@ -10,20 +10,32 @@ macro_rules! presets {
 }
 
 presets!(
-    "vpg" / "CartPole-v1", "ppo" / "CartPole-v1",
-    "vpg" / "Pendulum-v1", "ppo" / "Pendulum-v1",
-    "vpg" / "MountainCarContinuous-v0", "ppo" / "MountainCarContinuous-v0",
-    "vpg" / "Acrobot-v1", "ppo" / "Acrobot-v1",
-    "vpg" / "Hopper-v5", "ppo" / "Hopper-v5",
-    "vpg" / "Walker2d-v5", "ppo" / "Walker2d-v5",
-    "vpg" / "HalfCheetah-v5", "ppo" / "HalfCheetah-v5",
-    "vpg" / "Ant-v5", "ppo" / "Ant-v5",
-    "vpg" / "Humanoid-v5", "ppo" / "Humanoid-v5",
+    "vpg" / "CartPole-v1",
+    "ppo" / "CartPole-v1",
+    "vpg" / "Pendulum-v1",
+    "ppo" / "Pendulum-v1",
+    "vpg" / "MountainCarContinuous-v0",
+    "ppo" / "MountainCarContinuous-v0",
+    "vpg" / "Acrobot-v1",
+    "ppo" / "Acrobot-v1",
+    "vpg" / "Hopper-v5",
+    "ppo" / "Hopper-v5",
+    "vpg" / "Walker2d-v5",
+    "ppo" / "Walker2d-v5",
+    "vpg" / "HalfCheetah-v5",
+    "ppo" / "HalfCheetah-v5",
+    "vpg" / "Ant-v5",
+    "ppo" / "Ant-v5",
+    "vpg" / "Humanoid-v5",
+    "ppo" / "Humanoid-v5",
 );
 
 /// The preset text for `algo` on the env `id`, if `configs/` has one.
 pub fn find(algo: &str, id: &str) -> Option<&'static str> {
-    PRESETS.iter().find(|(a, i, _)| *a == algo && *i == id).map(|(_, _, text)| *text)
+    PRESETS
+        .iter()
+        .find(|(a, i, _)| *a == algo && *i == id)
+        .map(|(_, _, text)| *text)
 }
 
 #[cfg(test)]
@@ -44,18 +56,29 @@ mod tests {
     #[test]
     fn every_file_in_configs_is_a_preset() {
         for algo in ["vpg", "ppo"] {
-            let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(algo);
+            let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("configs")
+                .join(algo);
             for entry in std::fs::read_dir(dir).unwrap() {
                 let name = entry.unwrap().file_name().into_string().unwrap();
                 let id = name.strip_suffix(".toml").unwrap();
-                assert!(find(algo, id).is_some(), "configs/{algo}/{name} is not listed in presets.rs");
+                assert!(
+                    find(algo, id).is_some(),
+                    "configs/{algo}/{name} is not listed in presets.rs"
+                );
             }
         }
     }
 
     #[test]
     fn mujoco_presets_carry_the_papers_learning_rates() {
-        for (id, vpg_lr) in [("Hopper-v5", 3e-4), ("Walker2d-v5", 7e-4), ("HalfCheetah-v5", 7e-4), ("Ant-v5", 7e-4), ("Humanoid-v5", 7e-4)] {
+        for (id, vpg_lr) in [
+            ("Hopper-v5", 3e-4),
+            ("Walker2d-v5", 7e-4),
+            ("HalfCheetah-v5", 7e-4),
+            ("Ant-v5", 7e-4),
+            ("Humanoid-v5", 7e-4),
+        ] {
             let v = TrainConfig::from_toml(find("vpg", id).unwrap(), id).unwrap();
             let p = TrainConfig::from_toml(find("ppo", id).unwrap(), id).unwrap();
             assert_eq!((v.policy_lr, v.value_lr), (vpg_lr, vpg_lr), "{id}");

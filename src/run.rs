@@ -33,7 +33,12 @@ pub struct RunSummary {
 /// A fresh folder name under `root` for a run: `ALGO-ENV-seedSEED`, with `-2`, `-3`, ... added
 /// when that exists, so an earlier run is never overwritten.
 pub fn fresh_run_dir(root: &Path, config: &TrainConfig) -> PathBuf {
-    let base = format!("{}-{}-seed{}", config.algo.name(), critic_envs::resolve_id(&config.env), config.seed);
+    let base = format!(
+        "{}-{}-seed{}",
+        config.algo.name(),
+        critic_envs::resolve_id(&config.env),
+        config.seed
+    );
     let mut dir = root.join(&base);
     let mut k = 2;
     while dir.exists() {
@@ -60,10 +65,15 @@ pub fn run(
     }
     let envs = critic_envs::make_vec(&config.env, config.num_envs)?;
     let eval_env = Box::new(ClipAction::new(critic_envs::make(&config.env)?));
-    let spaces = Spaces { observation: envs.observation_space().clone(), action: envs.action_space().clone() };
-    let mut trainer = Trainer::new(config.clone(), envs, config.device.device())?.with_eval_env(eval_env);
+    let spaces = Spaces {
+        observation: envs.observation_space().clone(),
+        action: envs.action_space().clone(),
+    };
+    let mut trainer =
+        Trainer::new(config.clone(), envs, config.device.device())?.with_eval_env(eval_env);
 
-    std::fs::create_dir_all(out_dir).map_err(|e| TrainError::Io(format!("cannot create {}: {e}", out_dir.display())))?;
+    std::fs::create_dir_all(out_dir)
+        .map_err(|e| TrainError::Io(format!("cannot create {}: {e}", out_dir.display())))?;
     let config_path = out_dir.join("config.toml");
     critic_envs::write_atomically(&config_path, config.to_toml().as_bytes())
         .map_err(|e| TrainError::Io(format!("cannot write {}: {e}", config_path.display())))?;

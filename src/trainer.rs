@@ -121,9 +121,18 @@ impl Trainer {
 
         let train_device = device.clone().autodiff();
         let mut init_rng = rng(config.seed, 0);
-        let actor = config.actor.init(obs_dim, &action_space, &mut init_rng, &train_device);
+        let actor = config
+            .actor
+            .init(obs_dim, &action_space, &mut init_rng, &train_device);
         let critic = config.critic.init(obs_dim, &mut init_rng, &train_device);
-        let agent = Agent::new(actor, critic, config.policy_lr, config.value_lr, config.adam_epsilon, config.max_grad_norm);
+        let agent = Agent::new(
+            actor,
+            critic,
+            config.policy_lr,
+            config.value_lr,
+            config.adam_epsilon,
+            config.max_grad_norm,
+        );
 
         let mut normalizer = ObsNormalizer::new(obs_dim);
         normalizer.clip = config.obs_clip;
@@ -192,11 +201,15 @@ impl Trainer {
 
     /// Mean return of the last (up to) 20 finished episodes.
     pub fn recent_return(&self) -> Option<f64> {
-        (!self.recent_returns.is_empty()).then(|| self.recent_returns.iter().sum::<f64>() / self.recent_returns.len() as f64)
+        (!self.recent_returns.is_empty())
+            .then(|| self.recent_returns.iter().sum::<f64>() / self.recent_returns.len() as f64)
     }
 
     /// Trains until `total_steps`, calling `on_iteration` after each iteration.
-    pub fn train(&mut self, mut on_iteration: impl FnMut(&IterationStats)) -> Result<(), TrainError> {
+    pub fn train(
+        &mut self,
+        mut on_iteration: impl FnMut(&IterationStats),
+    ) -> Result<(), TrainError> {
         while !self.is_done() {
             let stats = self.iteration()?;
             on_iteration(&stats);
@@ -211,18 +224,45 @@ impl Trainer {
         let rollout_seconds = start.elapsed().as_secs_f64();
 
         let update_start = Instant::now();
-        let adv = self.buffer.advantages(&last_values, self.config.gamma, self.config.gae_lambda);
+        let adv = self
+            .buffer
+            .advantages(&last_values, self.config.gamma, self.config.gae_lambda);
         let explained_variance = explained_variance(&self.buffer.values, &adv.returns);
-        let batch = Batch::new(&self.buffer.obs, &self.buffer.actions, &adv.advantages, &adv.returns, &self.device.clone().autodiff());
-        let update = self.config.algo.update(&mut self.agent, &batch, &mut self.update_rng);
+        let batch = Batch::new(
+            &self.buffer.obs,
+            &self.buffer.actions,
+            &adv.advantages,
+            &adv.returns,
+            &self.device.clone().autodiff(),
+        );
+        let update = self
+            .config
+            .algo
+            .update(&mut self.agent, &batch, &mut self.update_rng);
         let update_seconds = update_start.elapsed().as_secs_f64();
 
         self.iteration += 1;
         let eval = match &mut self.eval_env {
-            Some(env) if self.config.eval_interval > 0 && (self.iteration % self.config.eval_interval as u64 == 0 || self.iteration == self.config.iterations()) => {
-                let normalizer = self.config.normalize_observations.then_some(&self.normalizer);
+            Some(env)
+                if self.config.eval_interval > 0
+                    && (self.iteration % self.config.eval_interval as u64 == 0
+                        || self.iteration == self.config.iterations()) =>
+            {
+                let normalizer = self
+                    .config
+                    .normalize_observations
+                    .then_some(&self.normalizer);
                 let seed = self.config.seed.wrapping_add(1_000_003);
-                Some(evaluate(env.as_mut(), &self.agent.actor.valid(), &self.agent.critic.valid(), normalizer, &self.device, self.config.eval_episodes, seed, self.config.gamma)?)
+                Some(evaluate(
+                    env.as_mut(),
+                    &self.agent.actor.valid(),
+                    &self.agent.critic.valid(),
+                    normalizer,
+                    &self.device,
+                    self.config.eval_episodes,
+                    seed,
+                    self.config.gamma,
+                )?)
             }
             _ => None,
         };
@@ -254,20 +294,39 @@ impl Trainer {
         for _ in 0..self.config.num_steps {
             obs_f32.clear();
             obs_f32.extend(self.obs.iter().map(|x| *x as f32));
-            let obs_t = Tensor::<2>::from_data(TensorData::new(obs_f32.clone(), [n, obs_dim]), &self.device);
+            let obs_t = Tensor::<2>::from_data(
+                TensorData::new(obs_f32.clone(), [n, obs_dim]),
+                &self.device,
+            );
             let values = to_f64(critic.forward(obs_t.clone()));
-            let (raw, actions) = sample_actions(&actor.forward(obs_t), &action_space, &mut self.action_rng);
+            let (raw, actions) =
+                sample_actions(&actor.forward(obs_t), &action_space, &mut self.action_rng);
             let step = self.envs.step(&actions)?;
             self.env_steps += n as u64;
 
             let mut final_values = vec![0.0; n];
-            let truncated: Vec<usize> = (0..n).filter(|&i| step.truncated[i] && !step.terminated[i]).collect();
+            let truncated: Vec<usize> = (0..n)
+                .filter(|&i| step.truncated[i] && !step.terminated[i])
+                .collect();
             if !truncated.is_empty() {
-                let mut finals: Vec<f64> = truncated.iter().flat_map(|&i| step.final_obs[i].clone().expect("a truncated step has a final observation")).collect();
+                let mut finals: Vec<f64> = truncated
+                    .iter()
+                    .flat_map(|&i| {
+                        step.final_obs[i]
+                            .clone()
+                            .expect("a truncated step has a final observation")
+                    })
+                    .collect();
                 if self.config.normalize_observations {
                     self.normalizer.normalize(&mut finals);
                 }
-                let t = Tensor::<2>::from_data(TensorData::new(finals.iter().map(|x| *x as f32).collect::<Vec<_>>(), [truncated.len(), obs_dim]), &self.device);
+                let t = Tensor::<2>::from_data(
+                    TensorData::new(
+                        finals.iter().map(|x| *x as f32).collect::<Vec<_>>(),
+                        [truncated.len(), obs_dim],
+                    ),
+                    &self.device,
+                );
                 for (&i, v) in truncated.iter().zip(to_f64(critic.forward(t))) {
                     final_values[i] = v;
                 }
@@ -281,13 +340,27 @@ impl Trainer {
                 }
                 self.recent_returns.push_back(ep.episode_return);
             }
-            self.buffer.push(&obs_f32, &raw, &values, &step.rewards, &step.terminated, &step.truncated, &final_values);
+            self.buffer.push(
+                &obs_f32,
+                &raw,
+                &values,
+                &step.rewards,
+                &step.terminated,
+                &step.truncated,
+                &final_values,
+            );
             self.obs = step.obs;
             if self.config.normalize_observations {
                 self.normalizer.update_and_normalize(&mut self.obs);
             }
         }
-        let obs_t = Tensor::<2>::from_data(TensorData::new(self.obs.iter().map(|x| *x as f32).collect::<Vec<_>>(), [n, obs_dim]), &self.device);
+        let obs_t = Tensor::<2>::from_data(
+            TensorData::new(
+                self.obs.iter().map(|x| *x as f32).collect::<Vec<_>>(),
+                [n, obs_dim],
+            ),
+            &self.device,
+        );
         let last_values = to_f64(critic.forward(obs_t));
         let mean = |s: f64| (count > 0).then(|| s / count as f64);
         Ok((count, mean(ret_sum), mean(len_sum), last_values))
@@ -295,7 +368,13 @@ impl Trainer {
 
     /// Saves the actor, critic and normaliser into `dir` (see [`crate::run`] for the layout).
     pub fn save_checkpoint(&self, dir: &std::path::Path) -> Result<(), TrainError> {
-        crate::checkpoint::save(dir, &self.agent.actor, &self.agent.critic, &self.normalizer, self.config.normalize_observations)
+        crate::checkpoint::save(
+            dir,
+            &self.agent.actor,
+            &self.agent.critic,
+            &self.normalizer,
+            self.config.normalize_observations,
+        )
     }
 }
 
@@ -305,15 +384,27 @@ fn to_f64(t: Tensor<1>) -> Vec<f64> {
 
 /// Samples one action per row of the policy's output: returns the raw samples as stored in
 /// the buffer (`[n, act_dim]`) and the env actions.
-pub(crate) fn sample_actions<R: Rng>(dist: &PolicyOutput, space: &Space, rng: &mut R) -> (Vec<f32>, Vec<Action>) {
+pub(crate) fn sample_actions<R: Rng>(
+    dist: &PolicyOutput,
+    space: &Space,
+    rng: &mut R,
+) -> (Vec<f32>, Vec<Action>) {
     match dist {
         PolicyOutput::Gaussian { mean, log_std } => {
             let [n, act] = mean.dims();
             let mean = to_vec(mean.clone());
-            let std: Vec<f64> = to_vec(log_std.clone()).iter().map(|l| (*l as f64).exp()).collect();
+            let std: Vec<f64> = to_vec(log_std.clone())
+                .iter()
+                .map(|l| (*l as f64).exp())
+                .collect();
             let noise = crate::nn::standard_normal(rng, n * act);
-            let raw: Vec<f32> = (0..n * act).map(|k| (mean[k] as f64 + std[k % act] * noise[k]) as f32).collect();
-            let actions = raw.chunks(act).map(|a| Action::Box(a.iter().map(|x| *x as f64).collect())).collect();
+            let raw: Vec<f32> = (0..n * act)
+                .map(|k| (mean[k] as f64 + std[k % act] * noise[k]) as f32)
+                .collect();
+            let actions = raw
+                .chunks(act)
+                .map(|a| Action::Box(a.iter().map(|x| *x as f64).collect()))
+                .collect();
             (raw, actions)
         }
         PolicyOutput::Categorical { logits } => {
@@ -350,14 +441,22 @@ pub(crate) fn mode_actions(dist: &PolicyOutput) -> Vec<Action> {
         PolicyOutput::Gaussian { mean, .. } => {
             let [_, act] = mean.dims();
             let mean = to_vec(mean.clone());
-            mean.chunks(act).map(|a| Action::Box(a.iter().map(|x| *x as f64).collect())).collect()
+            mean.chunks(act)
+                .map(|a| Action::Box(a.iter().map(|x| *x as f64).collect()))
+                .collect()
         }
         PolicyOutput::Categorical { logits } => {
             let [_, k] = logits.dims();
             let logits = to_vec(logits.clone());
             logits
                 .chunks(k)
-                .map(|row| Action::Discrete(row.iter().enumerate().fold(0, |best, (i, x)| if *x > row[best] { i } else { best })))
+                .map(|row| {
+                    Action::Discrete(
+                        row.iter()
+                            .enumerate()
+                            .fold(0, |best, (i, x)| if *x > row[best] { i } else { best }),
+                    )
+                })
                 .collect()
         }
     }

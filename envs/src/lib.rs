@@ -26,7 +26,9 @@ pub use checker::check_env;
 pub use env::{Action, Env, EpisodeStats, Info, Reset, Step};
 pub use error::EnvError;
 pub use normalize::{ObsNormalizer, RunningMeanStd};
-pub use registry::{EnvSpec, MUJOCO_SHORT_NAMES, NATIVE_ENVS, is_native, known_env_ids, make, make_vec, resolve_id};
+pub use registry::{
+    EnvSpec, MUJOCO_SHORT_NAMES, NATIVE_ENVS, is_native, known_env_ids, make, make_vec, resolve_id,
+};
 pub use space::{BoxSpace, Space};
 pub use vec_env::{VecEnv, VecStep, env_seeds};
 

@@ -27,7 +27,11 @@ pub struct RunningMeanStd {
 impl RunningMeanStd {
     /// Fresh statistics for vectors of `dim` elements.
     pub fn new(dim: usize) -> Self {
-        Self { mean: vec![0.0; dim], var: vec![1.0; dim], count: 1e-4 }
+        Self {
+            mean: vec![0.0; dim],
+            var: vec![1.0; dim],
+            count: 1e-4,
+        }
     }
 
     /// Number of elements per vector.
@@ -41,7 +45,10 @@ impl RunningMeanStd {
     /// If `batch.len()` is not a multiple of `dim`.
     pub fn update(&mut self, batch: &[f64]) {
         let dim = self.dim();
-        assert!(dim > 0 && batch.len() % dim == 0, "batch is not a whole number of rows");
+        assert!(
+            dim > 0 && batch.len() % dim == 0,
+            "batch is not a whole number of rows"
+        );
         let n = (batch.len() / dim) as f64;
         if n == 0.0 {
             return;
@@ -52,7 +59,8 @@ impl RunningMeanStd {
             let batch_mean = column.clone().sum::<f64>() / n;
             let batch_var = column.map(|x| (x - batch_mean).powi(2)).sum::<f64>() / n;
             let delta = batch_mean - self.mean[j];
-            let m2 = self.var[j] * self.count + batch_var * n + delta * delta * self.count * n / total;
+            let m2 =
+                self.var[j] * self.count + batch_var * n + delta * delta * self.count * n / total;
             self.mean[j] += delta * n / total;
             self.var[j] = m2 / total;
         }
@@ -76,7 +84,12 @@ pub struct ObsNormalizer {
 impl ObsNormalizer {
     /// A normaliser for observations of `dim` elements, with the paper's clip 10 and epsilon 1e-8.
     pub fn new(dim: usize) -> Self {
-        Self { stats: RunningMeanStd::new(dim), clip: 10.0, epsilon: 1e-8, frozen: false }
+        Self {
+            stats: RunningMeanStd::new(dim),
+            clip: 10.0,
+            epsilon: 1e-8,
+            frozen: false,
+        }
     }
 
     /// Stops (or restarts) updating the statistics.
@@ -114,7 +127,10 @@ impl ObsNormalizer {
         let text = std::fs::read_to_string(path)
             .map_err(|e| EnvError::Io(format!("cannot read {}: {e}", path.display())))?;
         let n: Self = serde_json::from_str(&text).map_err(|e| {
-            EnvError::Io(format!("{} is not a valid normaliser file: {e}", path.display()))
+            EnvError::Io(format!(
+                "{} is not a valid normaliser file: {e}",
+                path.display()
+            ))
         })?;
         let ok = n.stats.mean.len() == n.stats.var.len()
             && n.stats.count > 0.0
@@ -137,7 +153,9 @@ mod tests {
 
     #[test]
     fn batch_updates_match_the_statistics_of_all_rows() {
-        let rows: Vec<f64> = (0..40).map(|i| ((i * 7919) % 13) as f64 * 0.5 - 2.0).collect();
+        let rows: Vec<f64> = (0..40)
+            .map(|i| ((i * 7919) % 13) as f64 * 0.5 - 2.0)
+            .collect();
         let mut rms = RunningMeanStd::new(2);
         rms.update(&rows[..10]);
         rms.update(&rows[10..34]);
@@ -147,8 +165,16 @@ mod tests {
             let mean = col.iter().sum::<f64>() / col.len() as f64;
             let var = col.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / col.len() as f64;
             // The 1e-4 prior count shifts the result by about 1e-5 relative.
-            assert!((rms.mean[j] - mean).abs() < 1e-4, "{} vs {mean}", rms.mean[j]);
-            assert!((rms.var[j] - var).abs() < 1e-3 * var.max(1.0), "{} vs {var}", rms.var[j]);
+            assert!(
+                (rms.mean[j] - mean).abs() < 1e-4,
+                "{} vs {mean}",
+                rms.mean[j]
+            );
+            assert!(
+                (rms.var[j] - var).abs() < 1e-3 * var.max(1.0),
+                "{} vs {var}",
+                rms.var[j]
+            );
         }
     }
 

@@ -15,10 +15,22 @@ pub struct EnvSpec {
 
 /// The pure-Rust envs, with Gymnasium's ids and time limits.
 pub const NATIVE_ENVS: [EnvSpec; 4] = [
-    EnvSpec { id: "CartPole-v1", max_episode_steps: 500 },
-    EnvSpec { id: "Pendulum-v1", max_episode_steps: 200 },
-    EnvSpec { id: "MountainCarContinuous-v0", max_episode_steps: 999 },
-    EnvSpec { id: "Acrobot-v1", max_episode_steps: 500 },
+    EnvSpec {
+        id: "CartPole-v1",
+        max_episode_steps: 500,
+    },
+    EnvSpec {
+        id: "Pendulum-v1",
+        max_episode_steps: 200,
+    },
+    EnvSpec {
+        id: "MountainCarContinuous-v0",
+        max_episode_steps: 999,
+    },
+    EnvSpec {
+        id: "Acrobot-v1",
+        max_episode_steps: 500,
+    },
 ];
 
 /// Short names for Gymnasium's MuJoCo tasks and the ids they stand for.
@@ -33,13 +45,18 @@ pub const MUJOCO_SHORT_NAMES: [(&str, &str); 5] = [
 /// The env names critic knows: the native ids, then the MuJoCo tasks (short and full names).
 pub fn known_env_ids() -> Vec<&'static str> {
     let native = NATIVE_ENVS.iter().map(|s| s.id);
-    let mujoco = MUJOCO_SHORT_NAMES.iter().flat_map(|(short, id)| [*short, *id]);
+    let mujoco = MUJOCO_SHORT_NAMES
+        .iter()
+        .flat_map(|(short, id)| [*short, *id]);
     native.chain(mujoco).collect()
 }
 
 /// The full id a name stands for: `"Walker2d"` becomes `"Walker2d-v5"`, other names stay.
 pub fn resolve_id(name: &str) -> &str {
-    MUJOCO_SHORT_NAMES.iter().find(|(short, _)| *short == name).map_or(name, |(_, id)| *id)
+    MUJOCO_SHORT_NAMES
+        .iter()
+        .find(|(short, _)| *short == name)
+        .map_or(name, |(_, id)| *id)
 }
 
 /// Whether `name` is one of the pure-Rust envs.
@@ -57,9 +74,10 @@ pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
         let env: Box<dyn Env> = match spec.id {
             "CartPole-v1" => Box::new(TimeLimit::new(CartPole::new(), spec.max_episode_steps)),
             "Pendulum-v1" => Box::new(TimeLimit::new(Pendulum::new(), spec.max_episode_steps)),
-            "MountainCarContinuous-v0" => {
-                Box::new(TimeLimit::new(MountainCarContinuous::new(), spec.max_episode_steps))
-            }
+            "MountainCarContinuous-v0" => Box::new(TimeLimit::new(
+                MountainCarContinuous::new(),
+                spec.max_episode_steps,
+            )),
             "Acrobot-v1" => Box::new(TimeLimit::new(Acrobot::new(), spec.max_episode_steps)),
             other => unreachable!("native env {other} has no constructor"),
         };
@@ -83,14 +101,20 @@ fn make_gymnasium(id: &str) -> Result<Box<dyn Env>, EnvError> {
 
 /// The error for a name no registry knows.
 pub(crate) fn unknown_env(name: &str) -> EnvError {
-    EnvError::UnknownEnv { name: name.to_string(), known: known_env_ids().join(", ") }
+    EnvError::UnknownEnv {
+        name: name.to_string(),
+        known: known_env_ids().join(", "),
+    }
 }
 
 /// Makes a vector of `n` envs `name`, each with its time limit, its actions clipped to the
 /// action bounds and its episode statistics recorded, ready for training.
 pub fn make_vec(name: &str, n: usize) -> Result<VecEnv, EnvError> {
     let envs = (0..n)
-        .map(|_| make(name).map(|e| Box::new(RecordEpisodeStatistics::new(ClipAction::new(e))) as Box<dyn Env>))
+        .map(|_| {
+            make(name)
+                .map(|e| Box::new(RecordEpisodeStatistics::new(ClipAction::new(e))) as Box<dyn Env>)
+        })
         .collect::<Result<Vec<_>, _>>()?;
     VecEnv::new(envs)
 }

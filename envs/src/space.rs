@@ -21,7 +21,10 @@ impl BoxSpace {
     /// so a bad one is a bug in that env.
     pub fn new(low: Vec<f64>, high: Vec<f64>) -> Self {
         assert_eq!(low.len(), high.len(), "Box bounds differ in length");
-        assert!(low.iter().zip(&high).all(|(l, h)| l <= h), "Box has low > high");
+        assert!(
+            low.iter().zip(&high).all(|(l, h)| l <= h),
+            "Box has low > high"
+        );
         let shape = vec![low.len()];
         Self { low, high, shape }
     }
@@ -39,12 +42,17 @@ impl BoxSpace {
     /// Whether `x` has the right length and lies within the bounds.
     pub fn contains(&self, x: &[f64]) -> bool {
         x.len() == self.flat_dim()
-            && x.iter().zip(self.low.iter().zip(&self.high)).all(|(v, (l, h))| *v >= *l && *v <= *h)
+            && x.iter()
+                .zip(self.low.iter().zip(&self.high))
+                .all(|(v, (l, h))| *v >= *l && *v <= *h)
     }
 
     /// Clamps `x` into the bounds, element by element.
     pub fn clip(&self, x: &[f64]) -> Vec<f64> {
-        x.iter().zip(self.low.iter().zip(&self.high)).map(|(v, (l, h))| v.clamp(*l, *h)).collect()
+        x.iter()
+            .zip(self.low.iter().zip(&self.high))
+            .map(|(v, (l, h))| v.clamp(*l, *h))
+            .collect()
     }
 
     /// Whether every bound is finite.

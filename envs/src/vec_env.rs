@@ -46,7 +46,10 @@ impl VecEnv {
             env: "vector".into(),
             message: "a vector env needs at least one env".into(),
         })?;
-        let (obs_space, act_space) = (first.observation_space().clone(), first.action_space().clone());
+        let (obs_space, act_space) = (
+            first.observation_space().clone(),
+            first.action_space().clone(),
+        );
         for (index, env) in envs.iter().enumerate().skip(1) {
             for (what, found, expected) in [
                 ("observation space", env.observation_space(), &obs_space),
@@ -65,7 +68,12 @@ impl VecEnv {
         }
         let obs_dim = obs_space.flat_dim();
         let n = envs.len();
-        Ok(Self { envs, obs_dim, steps: vec![0; n], started: false })
+        Ok(Self {
+            envs,
+            obs_dim,
+            steps: vec![0; n],
+            started: false,
+        })
     }
 
     /// Number of envs.
@@ -111,12 +119,18 @@ impl VecEnv {
     pub fn step(&mut self, actions: &[Action]) -> Result<VecStep, EnvError> {
         let n = self.envs.len();
         if !self.started {
-            return Err(EnvError::NeedsReset { env: self.id().to_string(), reason: "before reset" });
+            return Err(EnvError::NeedsReset {
+                env: self.id().to_string(),
+                reason: "before reset",
+            });
         }
         if actions.len() != n {
             return Err(EnvError::InvalidAction {
                 env: self.id().to_string(),
-                reason: format!("a vector of {n} envs needs {n} actions, got {}", actions.len()),
+                reason: format!(
+                    "a vector of {n} envs needs {n} actions, got {}",
+                    actions.len()
+                ),
             });
         }
         let mut out = VecStep {
@@ -153,10 +167,21 @@ impl VecEnv {
 }
 
 fn non_finite(env: &dyn Env, index: usize, step: u64, what: &'static str) -> EnvError {
-    EnvError::NonFinite { env: env.id().to_string(), index, step, what }
+    EnvError::NonFinite {
+        env: env.id().to_string(),
+        index,
+        step,
+        what,
+    }
 }
 
-fn check_obs(env: &dyn Env, index: usize, step: u64, obs: &[f64], dim: usize) -> Result<(), EnvError> {
+fn check_obs(
+    env: &dyn Env,
+    index: usize,
+    step: u64,
+    obs: &[f64],
+    dim: usize,
+) -> Result<(), EnvError> {
     if obs.len() != dim {
         return Err(EnvError::Other {
             env: env.id().to_string(),

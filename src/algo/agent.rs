@@ -22,9 +22,24 @@ pub struct Agent {
 
 impl Agent {
     /// An agent with fresh Adam optimizers (betas 0.9, 0.999; the given epsilon).
-    pub fn new(actor: Actor, critic: Critic, policy_lr: f64, value_lr: f64, adam_epsilon: f64, max_grad_norm: f64) -> Self {
+    pub fn new(
+        actor: Actor,
+        critic: Critic,
+        policy_lr: f64,
+        value_lr: f64,
+        adam_epsilon: f64,
+        max_grad_norm: f64,
+    ) -> Self {
         let adam = || AdamConfig::new().with_epsilon(adam_epsilon as f32).init();
-        Self { actor, critic, actor_optim: adam(), critic_optim: adam(), policy_lr, value_lr, max_grad_norm }
+        Self {
+            actor,
+            critic,
+            actor_optim: adam(),
+            critic_optim: adam(),
+            policy_lr,
+            value_lr,
+            max_grad_norm,
+        }
     }
 
     /// Full-batch mean squared error of the critic against `returns`.
@@ -40,7 +55,9 @@ impl Agent {
     pub fn step_actor(&mut self, grads: &mut Gradients) -> f64 {
         let mut params = GradientsParams::from_module(grads, &self.actor);
         let norm = clip_grad_norm(&self.actor, &mut params, self.max_grad_norm);
-        self.actor = self.actor_optim.step(self.policy_lr, self.actor.clone(), params);
+        self.actor = self
+            .actor_optim
+            .step(self.policy_lr, self.actor.clone(), params);
         norm
     }
 
@@ -49,7 +66,9 @@ impl Agent {
     pub fn step_critic(&mut self, grads: &mut Gradients) -> f64 {
         let mut params = GradientsParams::from_module(grads, &self.critic);
         let norm = clip_grad_norm(&self.critic, &mut params, self.max_grad_norm);
-        self.critic = self.critic_optim.step(self.value_lr, self.critic.clone(), params);
+        self.critic = self
+            .critic_optim
+            .step(self.value_lr, self.critic.clone(), params);
         norm
     }
 }
@@ -74,13 +93,27 @@ impl Batch {
     ///
     /// # Panics
     /// If the lengths do not agree.
-    pub fn new(obs: &[f32], actions: &[f32], advantages: &[f64], returns: &[f64], device: &Device) -> Self {
+    pub fn new(
+        obs: &[f32],
+        actions: &[f32],
+        advantages: &[f64],
+        returns: &[f64],
+        device: &Device,
+    ) -> Self {
         let len = advantages.len();
-        assert!(len > 0 && returns.len() == len && obs.len() % len == 0 && actions.len() % len == 0);
+        assert!(
+            len > 0 && returns.len() == len && obs.len() % len == 0 && actions.len() % len == 0
+        );
         let f32s = |v: &[f64]| v.iter().map(|x| *x as f32).collect::<Vec<_>>();
         Self {
-            obs: Tensor::from_data(TensorData::new(obs.to_vec(), [len, obs.len() / len]), device),
-            actions: Tensor::from_data(TensorData::new(actions.to_vec(), [len, actions.len() / len]), device),
+            obs: Tensor::from_data(
+                TensorData::new(obs.to_vec(), [len, obs.len() / len]),
+                device,
+            ),
+            actions: Tensor::from_data(
+                TensorData::new(actions.to_vec(), [len, actions.len() / len]),
+                device,
+            ),
             advantages: Tensor::from_data(TensorData::new(f32s(advantages), [len]), device),
             returns: Tensor::from_data(TensorData::new(f32s(returns), [len]), device),
             len,
@@ -95,5 +128,8 @@ pub(crate) fn scalar(t: Tensor<1>) -> f64 {
 
 /// Reads a tensor's values as `f32`s.
 pub fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data().convert::<f32>().try_into_vec::<f32>().expect("f32 tensor data")
+    t.into_data()
+        .convert::<f32>()
+        .try_into_vec::<f32>()
+        .expect("f32 tensor data")
 }

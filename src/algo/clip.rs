@@ -11,7 +11,10 @@ use burn::tensor::Tensor;
 pub fn clip_grad_norm<M: Module>(module: &M, grads: &mut GradientsParams, max_norm: f64) -> f64 {
     let mut norm = SquaredNorm { grads, total: None };
     module.visit(&mut norm);
-    let total = norm.total.map_or(0.0, |t| t.into_scalar::<f32>() as f64).sqrt();
+    let total = norm
+        .total
+        .map_or(0.0, |t| t.into_scalar::<f32>() as f64)
+        .sqrt();
     let scale = max_norm / (total + 1e-6);
     if scale < 1.0 {
         module.visit(&mut Scale { grads, scale });

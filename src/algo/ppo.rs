@@ -25,7 +25,11 @@ pub struct Ppo {
 
 impl Default for Ppo {
     fn default() -> Self {
-        Self { epochs: 10, minibatch_size: 64, clip_epsilon: 0.2 }
+        Self {
+            epochs: 10,
+            minibatch_size: 64,
+            clip_epsilon: 0.2,
+        }
     }
 }
 
@@ -53,17 +57,25 @@ impl PolicyUpdate for Ppo {
         let old_dist = agent.actor.forward(batch.obs.clone());
         let old_log_prob = old_dist.log_prob(batch.actions.clone()).detach();
         let entropy = scalar(old_dist.mean_entropy().detach());
-        let value_loss_before = scalar(agent.value_loss(batch.obs.clone(), batch.returns.clone()).detach());
+        let value_loss_before = scalar(
+            agent
+                .value_loss(batch.obs.clone(), batch.returns.clone())
+                .detach(),
+        );
 
         let eps = self.clip_epsilon;
         let mut order: Vec<i64> = (0..batch.len as i64).collect();
-        let (mut policy_loss, mut kl, mut clipped, mut p_norm, mut v_norm) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        let (mut policy_loss, mut kl, mut clipped, mut p_norm, mut v_norm) =
+            (0.0, 0.0, 0.0, 0.0, 0.0);
         let (mut ratio_max, mut ratio_min) = (f64::NEG_INFINITY, f64::INFINITY);
         let mut minibatches = 0usize;
         for _ in 0..self.epochs {
             order.shuffle(rng);
             for chunk in order.chunks(self.minibatch_size) {
-                let idx = Tensor::<1, Int>::from_data(TensorData::new(chunk.to_vec(), [chunk.len()]), &device);
+                let idx = Tensor::<1, Int>::from_data(
+                    TensorData::new(chunk.to_vec(), [chunk.len()]),
+                    &device,
+                );
                 let obs = batch.obs.clone().select(0, idx.clone());
                 let actions = batch.actions.clone().select(0, idx.clone());
                 let adv = batch.advantages.clone().select(0, idx.clone());
@@ -86,13 +98,20 @@ impl PolicyUpdate for Ppo {
                 ratio_max = ratio_max.max(mx);
                 ratio_min = ratio_min.min(mn);
                 kl += k;
-                clipped += log_ratio.iter().filter(|lr| ((**lr as f64).exp() - 1.0).abs() > eps).count() as f64
+                clipped += log_ratio
+                    .iter()
+                    .filter(|lr| ((**lr as f64).exp() - 1.0).abs() > eps)
+                    .count() as f64
                     / log_ratio.len() as f64;
                 minibatches += 1;
             }
         }
         let m = minibatches as f64;
-        let value_loss_after = scalar(agent.value_loss(batch.obs.clone(), batch.returns.clone()).detach());
+        let value_loss_after = scalar(
+            agent
+                .value_loss(batch.obs.clone(), batch.returns.clone())
+                .detach(),
+        );
         UpdateStats {
             policy_loss: policy_loss / m,
             value_loss_before,

@@ -44,7 +44,11 @@ impl PolicyUpdate for Vpg {
             }
             value_grad_norm += agent.step_critic(&mut grads);
         }
-        let value_loss_after = scalar(agent.value_loss(batch.obs.clone(), batch.returns.clone()).detach());
+        let value_loss_after = scalar(
+            agent
+                .value_loss(batch.obs.clone(), batch.returns.clone())
+                .detach(),
+        );
 
         let dist = agent.actor.forward(batch.obs.clone());
         let log_prob = dist.log_prob(batch.actions.clone());
@@ -54,8 +58,12 @@ impl PolicyUpdate for Vpg {
         let policy_loss = scalar(loss);
         let policy_grad_norm = agent.step_actor(&mut grads);
 
-        let new_log_prob = agent.actor.forward(batch.obs.clone()).log_prob(batch.actions.clone());
-        let (ratio_max, ratio_min, approx_kl) = ratio_stats(&to_vec(new_log_prob.detach() - log_prob.detach()));
+        let new_log_prob = agent
+            .actor
+            .forward(batch.obs.clone())
+            .log_prob(batch.actions.clone());
+        let (ratio_max, ratio_min, approx_kl) =
+            ratio_stats(&to_vec(new_log_prob.detach() - log_prob.detach()));
         UpdateStats {
             policy_loss,
             value_loss_before,

@@ -5,7 +5,9 @@ use critic_envs::Space;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use super::distribution::{categorical_entropy, categorical_log_prob, gaussian_entropy, gaussian_log_prob};
+use super::distribution::{
+    categorical_entropy, categorical_log_prob, gaussian_entropy, gaussian_log_prob,
+};
 use super::mlp::{Mlp, orthogonal_linear};
 
 /// Shape and initialisation of the policy network.
@@ -20,14 +22,23 @@ pub struct ActorConfig {
 
 impl Default for ActorConfig {
     fn default() -> Self {
-        Self { hidden: vec![64, 64], log_std_init: -0.5 }
+        Self {
+            hidden: vec![64, 64],
+            log_std_init: -0.5,
+        }
     }
 }
 
 impl ActorConfig {
     /// A policy for observations of `obs_dim` values and actions of `action_space`: Gaussian
     /// for a Box, categorical for Discrete.
-    pub fn init<R: Rng + ?Sized>(&self, obs_dim: usize, action_space: &Space, rng: &mut R, device: &Device) -> Actor {
+    pub fn init<R: Rng + ?Sized>(
+        &self,
+        obs_dim: usize,
+        action_space: &Space,
+        rng: &mut R,
+        device: &Device,
+    ) -> Actor {
         let body = Mlp::new(obs_dim, &self.hidden, rng, device);
         let d = body.d_out(obs_dim);
         let (outputs, log_std) = match action_space {
@@ -39,7 +50,11 @@ impl ActorConfig {
             Space::Discrete(n) => (*n, None),
         };
         let head = orthogonal_linear(d, outputs, 0.01, rng, device);
-        Actor { body, head, log_std }
+        Actor {
+            body,
+            head,
+            log_std,
+        }
     }
 }
 
@@ -68,7 +83,9 @@ impl PolicyOutput {
     /// `[batch, act] -> [batch]`.
     pub fn log_prob(&self, actions: Tensor<2>) -> Tensor<1> {
         match self {
-            PolicyOutput::Gaussian { mean, log_std } => gaussian_log_prob(mean.clone(), log_std.clone(), actions),
+            PolicyOutput::Gaussian { mean, log_std } => {
+                gaussian_log_prob(mean.clone(), log_std.clone(), actions)
+            }
             PolicyOutput::Categorical { logits } => {
                 let [batch, _] = actions.dims();
                 categorical_log_prob(logits.clone(), actions.reshape([batch]).int())
@@ -107,7 +124,10 @@ impl Actor {
     pub fn forward(&self, obs: Tensor<2>) -> PolicyOutput {
         let out = self.head.forward(self.body.forward(obs));
         match &self.log_std {
-            Some(log_std) => PolicyOutput::Gaussian { mean: out, log_std: log_std.val() },
+            Some(log_std) => PolicyOutput::Gaussian {
+                mean: out,
+                log_std: log_std.val(),
+            },
             None => PolicyOutput::Categorical { logits: out },
         }
     }

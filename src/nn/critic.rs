@@ -16,7 +16,9 @@ pub struct CriticConfig {
 
 impl Default for CriticConfig {
     fn default() -> Self {
-        Self { hidden: vec![64, 64] }
+        Self {
+            hidden: vec![64, 64],
+        }
     }
 }
 

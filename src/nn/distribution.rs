@@ -32,7 +32,9 @@ pub fn gaussian_entropy(log_std: Tensor<1>) -> Tensor<1> {
 /// `logits: [batch, n]`, `actions: [batch]` (indices) -> `[batch]`.
 pub fn categorical_log_prob(logits: Tensor<2>, actions: Tensor<1, Int>) -> Tensor<1> {
     let [batch, _] = logits.dims();
-    log_softmax(logits, 1).gather(1, actions.reshape([batch, 1])).reshape([batch])
+    log_softmax(logits, 1)
+        .gather(1, actions.reshape([batch, 1]))
+        .reshape([batch])
 }
 
 /// Entropy of categorical distributions with `logits`.
@@ -42,5 +44,8 @@ pub fn categorical_log_prob(logits: Tensor<2>, actions: Tensor<1, Int>) -> Tenso
 pub fn categorical_entropy(logits: Tensor<2>) -> Tensor<1> {
     let [batch, _] = logits.dims();
     let log_p = log_softmax(logits, 1);
-    (log_p.clone().exp() * log_p).sum_dim(1).neg().reshape([batch])
+    (log_p.clone().exp() * log_p)
+        .sum_dim(1)
+        .neg()
+        .reshape([batch])
 }

@@ -21,7 +21,11 @@ pub(crate) fn standard_normal<R: Rng + ?Sized>(rng: &mut R, n: usize) -> Vec<f64
 pub fn orthogonal<R: Rng + ?Sized>(rows: usize, cols: usize, gain: f64, rng: &mut R) -> Vec<f32> {
     // Orthonormalise the columns of a tall matrix (tall x short) by modified Gram-Schmidt,
     // which gives the same Q as Householder QR with R's diagonal made positive.
-    let (tall, short) = if rows >= cols { (rows, cols) } else { (cols, rows) };
+    let (tall, short) = if rows >= cols {
+        (rows, cols)
+    } else {
+        (cols, rows)
+    };
     let mut a = standard_normal(rng, tall * short); // column-major: column j at [j * tall..]
     for j in 0..short {
         for k in 0..j {
@@ -30,7 +34,10 @@ pub fn orthogonal<R: Rng + ?Sized>(rows: usize, cols: usize, gain: f64, rng: &mu
                 a[j * tall + i] -= dot * a[k * tall + i];
             }
         }
-        let norm = (0..tall).map(|i| a[j * tall + i].powi(2)).sum::<f64>().sqrt();
+        let norm = (0..tall)
+            .map(|i| a[j * tall + i].powi(2))
+            .sum::<f64>()
+            .sqrt();
         for i in 0..tall {
             a[j * tall + i] /= norm;
         }
@@ -39,7 +46,11 @@ pub fn orthogonal<R: Rng + ?Sized>(rows: usize, cols: usize, gain: f64, rng: &mu
     for r in 0..rows {
         for c in 0..cols {
             // Tall case: element (r, c) is column c's entry r; wide case: the transpose.
-            let v = if rows >= cols { a[c * tall + r] } else { a[r * tall + c] };
+            let v = if rows >= cols {
+                a[c * tall + r]
+            } else {
+                a[r * tall + c]
+            };
             out[r * cols + c] = (v * gain) as f32;
         }
     }
@@ -75,7 +86,10 @@ mod tests {
             for i in 0..n {
                 for j in 0..n {
                     let want = if i == j { gain * gain } else { 0.0 };
-                    assert!((g[i * n + j] - want).abs() < 1e-5, "({rows}x{cols}) g[{i},{j}]");
+                    assert!(
+                        (g[i * n + j] - want).abs() < 1e-5,
+                        "({rows}x{cols}) g[{i},{j}]"
+                    );
                 }
             }
         }
@@ -87,6 +101,9 @@ mod tests {
         let x = standard_normal(&mut rng, 100_000);
         let mean = x.iter().sum::<f64>() / x.len() as f64;
         let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / x.len() as f64;
-        assert!(mean.abs() < 0.01 && (var - 1.0).abs() < 0.02, "mean {mean} var {var}");
+        assert!(
+            mean.abs() < 0.01 && (var - 1.0).abs() < 0.02,
+            "mean {mean} var {var}"
+        );
     }
 }

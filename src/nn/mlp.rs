@@ -24,7 +24,10 @@ pub(crate) fn orthogonal_linear<R: Rng + ?Sized>(
     }
     let weight = Tensor::<2>::from_data(TensorData::new(wt, [d_in, d_out]), device);
     let bias = Tensor::<1>::zeros([d_out], device);
-    Linear { weight: Param::from_tensor(weight), bias: Some(Param::from_tensor(bias)) }
+    Linear {
+        weight: Param::from_tensor(weight),
+        bias: Some(Param::from_tensor(bias)),
+    }
 }
 
 /// Hidden layers of tanh units: `x -> tanh(W_1 x + b_1) -> ... -> tanh(W_k h + b_k)`.
@@ -36,7 +39,12 @@ pub struct Mlp {
 
 impl Mlp {
     /// Hidden layers of the given widths on top of `d_in` inputs, gain sqrt(2).
-    pub fn new<R: Rng + ?Sized>(d_in: usize, hidden: &[usize], rng: &mut R, device: &Device) -> Self {
+    pub fn new<R: Rng + ?Sized>(
+        d_in: usize,
+        hidden: &[usize],
+        rng: &mut R,
+        device: &Device,
+    ) -> Self {
         let mut layers = Vec::with_capacity(hidden.len());
         let mut d = d_in;
         for &h in hidden {
@@ -54,6 +62,8 @@ impl Mlp {
     /// # Shapes
     /// `[batch, d_in] -> [batch, d_out]`.
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
-        self.layers.iter().fold(x, |h, layer| layer.forward(h).tanh())
+        self.layers
+            .iter()
+            .fold(x, |h, layer| layer.forward(h).tanh())
     }
 }

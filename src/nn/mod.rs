@@ -14,7 +14,9 @@ mod mlp;
 
 pub use actor::{Actor, ActorConfig, PolicyOutput};
 pub use critic::{Critic, CriticConfig};
-pub use distribution::{categorical_entropy, categorical_log_prob, gaussian_entropy, gaussian_log_prob};
+pub use distribution::{
+    categorical_entropy, categorical_log_prob, gaussian_entropy, gaussian_log_prob,
+};
 pub use init::orthogonal;
 pub(crate) use init::standard_normal;
 pub use mlp::Mlp;

@@ -11,7 +11,11 @@ pub struct RecordEpisodeStatistics<E> {
 impl<E: Env> RecordEpisodeStatistics<E> {
     /// Wraps `env`.
     pub fn new(env: E) -> Self {
-        Self { env, episode_return: 0.0, length: 0 }
+        Self {
+            env,
+            episode_return: 0.0,
+            length: 0,
+        }
     }
 }
 
@@ -35,8 +39,10 @@ impl<E: Env> Env for RecordEpisodeStatistics<E> {
         self.episode_return += step.reward;
         self.length += 1;
         if step.done() {
-            step.info.episode =
-                Some(EpisodeStats { episode_return: self.episode_return, length: self.length });
+            step.info.episode = Some(EpisodeStats {
+                episode_return: self.episode_return,
+                length: self.length,
+            });
         }
         Ok(step)
     }

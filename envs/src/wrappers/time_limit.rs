@@ -16,8 +16,15 @@ impl<E: Env> TimeLimit<E> {
     /// # Panics
     /// If `max_episode_steps` is 0.
     pub fn new(env: E, max_episode_steps: usize) -> Self {
-        assert!(max_episode_steps > 0, "TimeLimit needs max_episode_steps > 0");
-        Self { env, max_episode_steps, elapsed: 0 }
+        assert!(
+            max_episode_steps > 0,
+            "TimeLimit needs max_episode_steps > 0"
+        );
+        Self {
+            env,
+            max_episode_steps,
+            elapsed: 0,
+        }
     }
 
     /// The wrapped env.
