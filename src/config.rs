@@ -50,12 +50,12 @@ pub struct TrainConfig {
     pub actor: ActorConfig,
     /// Value network.
     pub critic: CriticConfig,
-    /// Evaluate every this many iterations (0: never).
-    pub eval_interval: usize,
+    /// Evaluate after every this many env steps, and at the end (0: never).
+    pub eval_every: u64,
     /// Deterministic episodes per evaluation.
     pub eval_episodes: usize,
-    /// Save a checkpoint every this many iterations (0: only at the end).
-    pub checkpoint_interval: usize,
+    /// Save a checkpoint after every this many env steps (0: only at the end).
+    pub checkpoint_every: u64,
     /// Backend to compute on.
     pub device: Backend,
 }
@@ -79,9 +79,9 @@ impl Default for TrainConfig {
             algo: Algo::Vpg(Vpg::default()),
             actor: ActorConfig::default(),
             critic: CriticConfig::default(),
-            eval_interval: 10,
+            eval_every: 20_000,
             eval_episodes: 5,
-            checkpoint_interval: 50,
+            checkpoint_every: 100_000,
             device: Backend::Flex,
         }
     }
@@ -207,8 +207,11 @@ impl TrainConfig {
         if !self.actor.log_std_init.is_finite() {
             return bad("actor.log_std_init must be finite".into());
         }
-        if self.eval_interval > 0 && self.eval_episodes == 0 {
-            return bad("eval_episodes must be at least 1 when eval_interval is set (0 turns evaluation off)".into());
+        if self.eval_every > 0 && self.eval_episodes == 0 {
+            return bad(
+                "eval_episodes must be at least 1 when eval_every is set (0 turns evaluation off)"
+                    .into(),
+            );
         }
         self.algo
             .validate(self.batch_size())

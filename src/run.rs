@@ -2,7 +2,7 @@
 //!
 //! The run folder holds `config.toml` (the resolved config), `spaces.json`, `progress.csv`
 //! (one row per iteration), and the checkpoint files of [`crate::checkpoint`], written every
-//! `checkpoint_interval` iterations, at the end, when the run is stopped, and when an env fails.
+//! `checkpoint_every` env steps, at the end, when the run is stopped, and when an env fails.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -96,8 +96,11 @@ pub fn run(
             }
         };
         log.write(&stats, start.elapsed().as_secs_f64())?;
-        let interval = config.checkpoint_interval as u64;
-        if interval > 0 && stats.iteration % interval == 0 {
+        if crate::trainer::crossed(
+            stats.env_steps,
+            config.batch_size() as u64,
+            config.checkpoint_every,
+        ) {
             trainer.save_checkpoint(out_dir)?;
         }
         on_iteration(&trainer, &stats);

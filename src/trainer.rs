@@ -158,7 +158,7 @@ impl Trainer {
         })
     }
 
-    /// Evaluates on `env` every `config.eval_interval` iterations.
+    /// Evaluates on `env` every `config.eval_every` env steps and at the end.
     pub fn with_eval_env(mut self, env: Box<dyn Env>) -> Self {
         self.eval_env = Some(env);
         self
@@ -242,12 +242,11 @@ impl Trainer {
         let update_seconds = update_start.elapsed().as_secs_f64();
 
         self.iteration += 1;
+        let batch = self.config.batch_size() as u64;
+        let due = self.config.eval_every > 0
+            && (crossed(self.env_steps, batch, self.config.eval_every) || self.is_done());
         let eval = match &mut self.eval_env {
-            Some(env)
-                if self.config.eval_interval > 0
-                    && (self.iteration % self.config.eval_interval as u64 == 0
-                        || self.iteration == self.config.iterations()) =>
-            {
+            Some(env) if due => {
                 let normalizer = self
                     .config
                     .normalize_observations
@@ -376,6 +375,12 @@ impl Trainer {
             self.config.normalize_observations,
         )
     }
+}
+
+/// Whether the iteration that brought the step count to `steps` (from `steps - batch`)
+/// crossed a multiple of `every` (never when `every` is 0).
+pub(crate) fn crossed(steps: u64, batch: u64, every: u64) -> bool {
+    every > 0 && steps / every > (steps - batch) / every
 }
 
 fn to_f64(t: Tensor<1>) -> Vec<f64> {

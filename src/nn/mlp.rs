@@ -64,6 +64,6 @@ impl Mlp {
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
         self.layers
             .iter()
-            .fold(x, |h, layer| layer.forward(h).tanh())
+            .fold(x, |h, layer| super::tanh::tanh(layer.forward(h)))
     }
 }

@@ -11,6 +11,7 @@ mod critic;
 mod distribution;
 mod init;
 mod mlp;
+mod tanh;
 
 pub use actor::{Actor, ActorConfig, PolicyOutput};
 pub use critic::{Critic, CriticConfig};
@@ -20,3 +21,4 @@ pub use distribution::{
 pub use init::orthogonal;
 pub(crate) use init::standard_normal;
 pub use mlp::Mlp;
+pub use tanh::tanh as fast_tanh;
