@@ -7,11 +7,20 @@ use critic::logger::{COLUMNS, TIMING_COLUMNS};
 use critic::{TrainConfig, run};
 
 fn csv_without_timings(path: &Path) -> Vec<Vec<String>> {
-    let keep: Vec<bool> = COLUMNS.iter().map(|c| !TIMING_COLUMNS.contains(c)).collect();
+    let keep: Vec<bool> = COLUMNS
+        .iter()
+        .map(|c| !TIMING_COLUMNS.contains(c))
+        .collect();
     std::fs::read_to_string(path)
         .unwrap()
         .lines()
-        .map(|l| l.split(',').zip(&keep).filter(|(_, k)| **k).map(|(f, _)| f.to_string()).collect())
+        .map(|l| {
+            l.split(',')
+                .zip(&keep)
+                .filter(|(_, k)| **k)
+                .map(|(f, _)| f.to_string())
+                .collect()
+        })
         .collect()
 }
 
@@ -30,12 +39,20 @@ fn run_twice(algo: &str, env: &str, steps: u64) {
         })
         .collect();
     assert!(rows[0].len() > 2, "the run logged {} lines", rows[0].len());
-    assert_eq!(rows[0], rows[1], "two runs with seed {} differ", config.seed);
+    assert_eq!(
+        rows[0], rows[1],
+        "two runs with seed {} differ",
+        config.seed
+    );
     let mut other = config.clone();
     other.seed += 1;
     let out = dir.path().join("c");
     run(&other, &out, &stop, |_, _| {}).unwrap();
-    assert_ne!(rows[0], csv_without_timings(&out.join("progress.csv")), "another seed gave the same run");
+    assert_ne!(
+        rows[0],
+        csv_without_timings(&out.join("progress.csv")),
+        "another seed gave the same run"
+    );
 }
 
 #[test]

@@ -24,29 +24,44 @@ fn train(algo: &str, env: &str) -> (f64, f64) {
             }
         })
         .unwrap();
-    (trainer.recent_return().unwrap(), last_eval.expect("the last iteration evaluates"))
+    (
+        trainer.recent_return().unwrap(),
+        last_eval.expect("the last iteration evaluates"),
+    )
 }
 
 #[test]
 fn vpg_50_balances_cartpole() {
     let (recent, eval) = train("vpg", "CartPole-v1");
-    assert!(recent >= 475.0 && eval >= 475.0, "recent return {recent}, eval {eval}");
+    assert!(
+        recent >= 475.0 && eval >= 475.0,
+        "recent return {recent}, eval {eval}"
+    );
 }
 
 #[test]
 fn ppo_balances_cartpole() {
     let (recent, eval) = train("ppo", "CartPole-v1");
-    assert!(recent >= 475.0 && eval >= 475.0, "recent return {recent}, eval {eval}");
+    assert!(
+        recent >= 475.0 && eval >= 475.0,
+        "recent return {recent}, eval {eval}"
+    );
 }
 
 #[test]
 fn vpg_50_swings_up_pendulum() {
     let (recent, eval) = train("vpg", "Pendulum-v1");
-    assert!(recent >= -400.0 && eval >= -400.0, "recent return {recent}, eval {eval}");
+    assert!(
+        recent >= -400.0 && eval >= -400.0,
+        "recent return {recent}, eval {eval}"
+    );
 }
 
 #[test]
 fn ppo_swings_up_pendulum() {
     let (recent, eval) = train("ppo", "Pendulum-v1");
-    assert!(recent >= -400.0 && eval >= -400.0, "recent return {recent}, eval {eval}");
+    assert!(
+        recent >= -400.0 && eval >= -400.0,
+        "recent return {recent}, eval {eval}"
+    );
 }

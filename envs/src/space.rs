@@ -6,8 +6,10 @@ use serde::{Deserialize, Serialize};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BoxSpace {
     /// Lower bound of each element, flattened row-major.
+    #[serde(with = "bounds")]
     pub low: Vec<f64>,
     /// Upper bound of each element, flattened row-major.
+    #[serde(with = "bounds")]
     pub high: Vec<f64>,
     /// Shape of one element of the space (`[17]` for Hopper's observations).
     pub shape: Vec<usize>,
@@ -93,5 +95,54 @@ impl Space {
             Space::Box(b) => format!("Box({:?})", b.shape),
             Space::Discrete(n) => format!("Discrete({n})"),
         }
+    }
+}
+
+/// Bounds in JSON and TOML, which have no infinities: infinite bounds are written as the
+/// strings `"inf"` and `"-inf"`.
+mod bounds {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    #[derive(Serialize, Deserialize)]
+    #[serde(untagged)]
+    enum Bound {
+        Finite(f64),
+        Named(String),
+    }
+
+    pub fn serialize<S: Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+        let named = |x: f64| match x {
+            f64::INFINITY => Bound::Named("inf".into()),
+            f64::NEG_INFINITY => Bound::Named("-inf".into()),
+            x => Bound::Finite(x),
+        };
+        v.iter().map(|x| named(*x)).collect::<Vec<_>>().serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        Vec::<Bound>::deserialize(d)?
+            .into_iter()
+            .map(|b| match b {
+                Bound::Finite(x) => Ok(x),
+                Bound::Named(n) if n == "inf" => Ok(f64::INFINITY),
+                Bound::Named(n) if n == "-inf" => Ok(f64::NEG_INFINITY),
+                Bound::Named(n) => Err(serde::de::Error::custom(format!("`{n}` is not a bound"))),
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn infinite_bounds_survive_json() {
+        let s = Space::Box(BoxSpace::new(
+            vec![f64::NEG_INFINITY, -1.5],
+            vec![f64::INFINITY, 2.0],
+        ));
+        let text = serde_json::to_string(&s).unwrap();
+        assert_eq!(serde_json::from_str::<Space>(&text).unwrap(), s);
     }
 }
