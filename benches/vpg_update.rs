@@ -43,6 +43,13 @@ fn setup() -> (Agent, Batch) {
 }
 
 fn bench(c: &mut Criterion) {
+    // As the `critic` binary runs: heap-kept allocations, kernels on one thread.
+    critic::alloc::keep_large_allocations_in_heap();
+    // The trainer runs in a pool of `cpu_threads`; criterion is not Send, so set the global one.
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build_global()
+        .unwrap();
     let (mut agent, batch) = setup();
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let mut group = c.benchmark_group("vpg_update");

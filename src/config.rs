@@ -58,6 +58,10 @@ pub struct TrainConfig {
     pub checkpoint_every: u64,
     /// Backend to compute on.
     pub device: Backend,
+    /// Threads for the CPU backend's kernels. One is fastest for the paper's `[64, 64]`
+    /// networks at batch 2048: thread hand-offs cost more than they save
+    /// (`cargo bench --bench vpg_update`). Larger networks may gain from more.
+    pub cpu_threads: usize,
 }
 
 impl Default for TrainConfig {
@@ -83,6 +87,7 @@ impl Default for TrainConfig {
             eval_episodes: 5,
             checkpoint_every: 100_000,
             device: Backend::Flex,
+            cpu_threads: 1,
         }
     }
 }

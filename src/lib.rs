@@ -17,6 +17,7 @@
 #![warn(missing_docs)]
 
 pub mod algo;
+pub mod alloc;
 pub mod buffer;
 pub mod checkpoint;
 pub mod config;

@@ -110,6 +110,7 @@ fn resolve(cli: &Cli) -> Result<TrainConfig> {
 }
 
 fn main() -> Result<()> {
+    critic::alloc::keep_large_allocations_in_heap();
     let cli = Cli::parse();
     if cli.list_envs {
         for id in critic::envs::known_env_ids() {

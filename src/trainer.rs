@@ -92,6 +92,8 @@ pub struct Trainer {
     iteration: u64,
     env_steps: u64,
     recent_returns: VecDeque<f64>,
+    /// The thread pool the backend's kernels run in (see `TrainConfig::cpu_threads`).
+    pool: std::sync::Arc<rayon::ThreadPool>,
 }
 
 impl Trainer {
@@ -119,6 +121,16 @@ impl Trainer {
         let action_space = envs.action_space().clone();
         let act_dim = action_space.flat_dim();
 
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(config.cpu_threads)
+            .build()
+            .map_err(|e| {
+                TrainError::Setup(format!(
+                    "cannot start {} CPU threads: {e}",
+                    config.cpu_threads
+                ))
+            })?
+            .into();
         let train_device = device.clone().autodiff();
         let mut init_rng = rng(config.seed, 0);
         let actor = config
@@ -155,6 +167,7 @@ impl Trainer {
             iteration: 0,
             env_steps: 0,
             recent_returns: VecDeque::new(),
+            pool,
         })
     }
 
@@ -217,8 +230,13 @@ impl Trainer {
         Ok(())
     }
 
-    /// One iteration: rollout, GAE, update.
+    /// One iteration: rollout, GAE, update (and evaluation when due), in the run's thread pool.
     pub fn iteration(&mut self) -> Result<IterationStats, TrainError> {
+        let pool = self.pool.clone();
+        pool.install(|| self.iteration_in_pool())
+    }
+
+    fn iteration_in_pool(&mut self) -> Result<IterationStats, TrainError> {
         let start = Instant::now();
         let (episodes, episode_return, episode_length, last_values) = self.collect()?;
         let rollout_seconds = start.elapsed().as_secs_f64();
