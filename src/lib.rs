@@ -25,6 +25,7 @@ pub mod device;
 pub mod eval;
 pub mod logger;
 pub mod nn;
+pub mod plot;
 pub mod policy;
 pub mod presets;
 pub mod run;

@@ -1,7 +1,8 @@
 //! A whole training run with a run folder: what the CLI does, callable from a library.
 //!
 //! The run folder holds `config.toml` (the resolved config), `spaces.json`, `progress.csv`
-//! (one row per iteration), and the checkpoint files of [`crate::checkpoint`], written every
+//! (one row per iteration), `learning_curve.svg` (training and evaluation returns against env
+//! steps), and the checkpoint files of [`crate::checkpoint`], written every
 //! `checkpoint_every` env steps, at the end, when the run is stopped, and when an env fails.
 
 use std::path::{Path, PathBuf};
@@ -13,6 +14,7 @@ use critic_envs::wrappers::ClipAction;
 use crate::checkpoint::{Spaces, save_spaces};
 use crate::config::TrainConfig;
 use crate::logger::CsvLogger;
+use crate::plot::{Series, line_plot_svg};
 use crate::trainer::{IterationStats, TrainError, Trainer};
 
 /// How a run ended.
@@ -82,6 +84,7 @@ pub fn run(
 
     let start = Instant::now();
     let mut stopped_early = false;
+    let mut curves = Curves::default();
     while !trainer.is_done() {
         if stop.load(Ordering::SeqCst) {
             stopped_early = true;
@@ -92,20 +95,24 @@ pub fn run(
             Err(e) => {
                 // Keep what was learnt up to the failure, then report it.
                 trainer.save_checkpoint(out_dir)?;
+                curves.save(out_dir, config)?;
                 return Err(e);
             }
         };
         log.write(&stats, start.elapsed().as_secs_f64())?;
+        curves.add(&stats);
         if crate::trainer::crossed(
             stats.env_steps,
             config.batch_size() as u64,
             config.checkpoint_every,
         ) {
             trainer.save_checkpoint(out_dir)?;
+            curves.save(out_dir, config)?;
         }
         on_iteration(&trainer, &stats);
     }
     trainer.save_checkpoint(out_dir)?;
+    curves.save(out_dir, config)?;
     Ok(RunSummary {
         out_dir: out_dir.to_path_buf(),
         iterations: trainer.iterations_done(),
@@ -113,4 +120,52 @@ pub fn run(
         stopped_early,
         recent_return: trainer.recent_return(),
     })
+}
+
+/// The learning curves of a run, plotted into `learning_curve.svg`.
+#[derive(Default)]
+struct Curves {
+    train: Vec<(f64, f64)>,
+    eval: Vec<(f64, f64)>,
+}
+
+impl Curves {
+    fn add(&mut self, stats: &IterationStats) {
+        let x = stats.env_steps as f64;
+        if let Some(r) = stats.episode_return {
+            self.train.push((x, r));
+        }
+        if let Some(e) = &stats.eval {
+            self.eval.push((x, e.mean_return));
+        }
+    }
+
+    fn save(&self, dir: &Path, config: &TrainConfig) -> Result<(), TrainError> {
+        let title = format!(
+            "{} on {} (seed {})",
+            config.algo.name(),
+            config.env,
+            config.seed
+        );
+        let svg = line_plot_svg(
+            &title,
+            "env steps",
+            "episode return",
+            &[
+                Series {
+                    label: "training episodes (mean per iteration)",
+                    color: "#1f77b4",
+                    points: &self.train,
+                },
+                Series {
+                    label: "deterministic evaluation",
+                    color: "#d62728",
+                    points: &self.eval,
+                },
+            ],
+        );
+        let path = dir.join("learning_curve.svg");
+        critic_envs::write_atomically(&path, svg.as_bytes())
+            .map_err(|e| TrainError::Io(format!("cannot write {}: {e}", path.display())))
+    }
 }
