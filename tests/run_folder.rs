@@ -26,6 +26,7 @@ fn a_run_folder_holds_everything_and_loads_back_into_a_policy() {
         "config.toml",
         "spaces.json",
         "progress.csv",
+        "learning_curve.svg",
         "actor.bpk",
         "critic.bpk",
         "normalizer.json",
