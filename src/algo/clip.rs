@@ -51,3 +51,74 @@ impl ModuleVisitor for Scale<'_> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use burn::module::Module;
+    use burn::optim::GradientsParams;
+    use burn::tensor::{Device, Tensor, TensorData};
+    use rand::SeedableRng;
+
+    use super::clip_grad_norm;
+    use crate::algo::to_vec;
+    use crate::nn::CriticConfig;
+
+    /// Gradients of a small critic for a fixed loss, and their flat values.
+    fn grads() -> (crate::nn::Critic, GradientsParams) {
+        let device = Device::flex().autodiff();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let critic = CriticConfig { hidden: vec![3] }.init(2, &mut rng, &device);
+        let obs = Tensor::<2>::from_data(
+            TensorData::new(vec![1.0f32, -2.0, 0.5, 3.0], [2, 2]),
+            &device,
+        );
+        let loss = (critic.forward(obs) - 40.0).powi_scalar(2).mean();
+        let grads = GradientsParams::from_grads(loss.backward(), &critic);
+        (critic, grads)
+    }
+
+    fn flat(critic: &crate::nn::Critic, grads: &GradientsParams) -> Vec<f32> {
+        let mut out = Vec::new();
+        for layer in critic.body.layers.iter().chain([&critic.head]) {
+            out.extend(to_vec(grads.get::<2>(layer.weight.id).unwrap()));
+            out.extend(to_vec(
+                grads.get::<1>(layer.bias.as_ref().unwrap().id).unwrap(),
+            ));
+        }
+        out
+    }
+
+    #[test]
+    fn clipping_scales_all_parameters_together_to_the_global_norm() {
+        let (critic, mut g) = grads();
+        let before = flat(&critic, &g);
+        let norm = before
+            .iter()
+            .map(|x| (*x as f64).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(norm > 1.0, "test needs a large gradient, got {norm}");
+        let reported = clip_grad_norm(&critic, &mut g, 1.0);
+        assert!((reported - norm).abs() < 1e-3 * norm);
+        let after = flat(&critic, &g);
+        let new_norm = after
+            .iter()
+            .map(|x| (*x as f64).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!((new_norm - 1.0).abs() < 1e-4, "clipped norm {new_norm}");
+        // One common factor, so directions are kept (per-tensor clipping would break this).
+        for (a, b) in before.iter().zip(&after) {
+            assert!((*a as f64 / norm - *b as f64).abs() < 1e-5);
+        }
+        assert_eq!(critic.num_params(), before.len());
+    }
+
+    #[test]
+    fn small_gradients_are_left_alone() {
+        let (critic, mut g) = grads();
+        let before = flat(&critic, &g);
+        clip_grad_norm(&critic, &mut g, 1e9);
+        assert_eq!(flat(&critic, &g), before);
+    }
+}

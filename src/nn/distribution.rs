@@ -49,3 +49,64 @@ pub fn categorical_entropy(logits: Tensor<2>) -> Tensor<1> {
         .neg()
         .reshape([batch])
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::{Device, TensorData};
+
+    use crate::algo::to_vec;
+
+    #[test]
+    fn gaussian_log_prob_and_entropy_match_the_closed_form() {
+        let d = Device::flex();
+        let mean =
+            Tensor::<2>::from_data(TensorData::new(vec![0.0f32, 1.0, -0.5, 2.0], [2, 2]), &d);
+        let log_std = Tensor::<1>::from_data(TensorData::new(vec![-0.5f32, 0.3], [2]), &d);
+        let a = Tensor::<2>::from_data(TensorData::new(vec![0.2f32, 0.0, 1.0, 2.5], [2, 2]), &d);
+        let got = to_vec(gaussian_log_prob(mean, log_std.clone(), a));
+        let (m, ls, a) = ([0.0, 1.0, -0.5, 2.0], [-0.5f64, 0.3], [0.2, 0.0, 1.0, 2.5]);
+        for row in 0..2 {
+            let want: f64 = (0..2)
+                .map(|j| {
+                    let s = ls[j].exp();
+                    let z = (a[row * 2 + j] - m[row * 2 + j]) / s;
+                    -0.5 * z * z - s.ln() - 0.5 * (2.0 * std::f64::consts::PI).ln()
+                })
+                .sum();
+            assert!(
+                (got[row] as f64 - want).abs() < 1e-5,
+                "row {row}: {} vs {want}",
+                got[row]
+            );
+        }
+        let h = to_vec(gaussian_entropy(log_std))[0] as f64;
+        let want: f64 = ls
+            .iter()
+            .map(|l| 0.5 + 0.5 * (2.0 * std::f64::consts::PI).ln() + l)
+            .sum();
+        assert!((h - want).abs() < 1e-5);
+    }
+
+    #[test]
+    fn categorical_log_prob_and_entropy_match_the_softmax() {
+        let d = Device::flex();
+        let logits = Tensor::<2>::from_data(
+            TensorData::new(vec![1.0f32, 2.0, 0.5, -1.0, 0.0, 3.0], [2, 3]),
+            &d,
+        );
+        let actions = Tensor::<1, Int>::from_data(TensorData::new(vec![1i64, 2], [2]), &d);
+        let lp = to_vec(categorical_log_prob(logits.clone(), actions));
+        let h = to_vec(categorical_entropy(logits));
+        for (row, (l, a)) in [([1.0f64, 2.0, 0.5], 1), ([-1.0, 0.0, 3.0], 2)]
+            .iter()
+            .enumerate()
+        {
+            let z: f64 = l.iter().map(|x| x.exp()).sum();
+            let p: Vec<f64> = l.iter().map(|x| x.exp() / z).collect();
+            assert!((lp[row] as f64 - p[*a].ln()).abs() < 1e-5);
+            let want: f64 = -p.iter().map(|q| q * q.ln()).sum::<f64>();
+            assert!((h[row] as f64 - want).abs() < 1e-5);
+        }
+    }
+}
