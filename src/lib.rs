@@ -7,12 +7,23 @@
 //! hyperparameters as defaults.
 //!
 //! ```no_run
-//! use critic::{Trainer, TrainConfig, algo::{Algo, Vpg}};
+//! use critic::{Algo, TrainConfig, Trainer, Vpg};
+//! use critic::envs::{make_vec, wrappers::ClipAction};
 //!
-//! let config = TrainConfig { env: "Pendulum-v1".into(), algo: Algo::Vpg(Vpg { value_steps: 50 }), ..Default::default() };
-//! let envs = critic_envs::make_vec(&config.env, config.num_envs).unwrap();
-//! let mut trainer = Trainer::new(config, envs, burn::tensor::Device::flex()).unwrap();
-//! trainer.train(|stats| println!("{} {:?}", stats.env_steps, stats.episode_return)).unwrap();
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let config = TrainConfig {
+//!     env: "Pendulum-v1".into(),
+//!     algo: Algo::Vpg(Vpg { value_steps: 50 }),
+//!     total_steps: 200_000,
+//!     ..TrainConfig::preset("vpg", "Pendulum-v1")?
+//! };
+//! let envs = make_vec(&config.env, config.num_envs)?;
+//! let eval = Box::new(ClipAction::new(critic::envs::make(&config.env)?));
+//! let mut trainer = Trainer::new(config, envs, burn::tensor::Device::flex())?.with_eval_env(eval);
+//! trainer.train(|stats| println!("{} steps: {:?}", stats.env_steps, stats.episode_return))?;
+//! trainer.save_checkpoint(std::path::Path::new("my-run"))?;
+//! # Ok(())
+//! # }
 //! ```
 #![warn(missing_docs)]
 

@@ -43,6 +43,10 @@ struct Cli {
     /// Backend to compute on.
     #[arg(long, value_parser = Backend::NAMES)]
     device: Option<String>,
+    /// The Python venv holding gymnasium[mujoco] (default: $CRITIC_VENV, $VIRTUAL_ENV, or a
+    /// `.venv` in this folder or above it).
+    #[arg(long, value_name = "PATH")]
+    python_venv: Option<PathBuf>,
     /// Print the resolved config as TOML and exit.
     #[arg(long)]
     print_config: bool,
@@ -123,6 +127,10 @@ fn main() -> Result<()> {
         print!("{}", config.to_toml());
         return Ok(());
     }
+    let env_id = critic::envs::resolve_id(&config.env);
+    if !critic::envs::is_native(env_id) || cli.python_venv.is_some() {
+        start_python(cli.python_venv.as_deref())?;
+    }
     let out = cli
         .out
         .clone()
@@ -168,8 +176,14 @@ fn main() -> Result<()> {
         ));
     });
     bar.finish_and_clear();
-    let summary = summary
-        .with_context(|| format!("training stopped; what was saved is in {}", out.display()))?;
+    let summary = match summary {
+        Ok(summary) => summary,
+        Err(e) if out.join("progress.csv").exists() => {
+            let saved = format!("training stopped; what was saved is in {}", out.display());
+            return Err(anyhow::Error::new(e).context(saved));
+        }
+        Err(e) => return Err(e.into()),
+    };
     let ret = summary
         .recent_return
         .map_or("no episode finished".into(), |r| format!("{r:.2}"));
@@ -189,5 +203,24 @@ fn main() -> Result<()> {
         },
         summary.out_dir.display()
     );
+    Ok(())
+}
+
+/// Finds the venv and checks Python and Gymnasium before training starts, so that a missing
+/// install is reported at once, with the command that fixes it.
+#[cfg(feature = "gymnasium")]
+fn start_python(venv: Option<&std::path::Path>) -> Result<()> {
+    let info = critic::envs::gymnasium::python_setup(venv)?;
+    eprintln!("{info}");
+    Ok(())
+}
+
+#[cfg(not(feature = "gymnasium"))]
+fn start_python(venv: Option<&std::path::Path>) -> Result<()> {
+    if venv.is_some() {
+        bail!(
+            "--python-venv needs the `gymnasium` feature, which is off in this build; rebuild with `--features gymnasium` (it is on by default)"
+        );
+    }
     Ok(())
 }

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# critic's whole test suite: the README's test command, and what CI runs.
+#
+# Installs what the tests need first (the Python venv of requirements.txt, for the Gymnasium and
+# MuJoCo tests), then builds and tests everything in release: the training tests need optimised
+# code, and one profile means one build of Burn. Finally checks that a build without the
+# `gymnasium` feature still compiles and trains on a pure-Rust env.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+bash scripts/setup-python.sh
+export CRITIC_VENV="$PWD/.venv"
+
+cargo test --release --workspace
+cargo build --release --workspace --benches
+
+# Without Python support (this replaces target/release/critic; the next cargo test relinks it).
+cargo build --release --no-default-features
+out=$(mktemp -d)
+./target/release/critic --algo vpg --value-steps 5 --env CartPole-v1 --total-steps 4096 --out "$out/run"
+test -s "$out/run/progress.csv"
+if msg=$(./target/release/critic --env Walker2d --total-steps 10 --out "$out/w" 2>&1); then
+  echo "a build without the gymnasium feature trained on Walker2d" >&2
+  exit 1
+fi
+grep -q "feature off" <<<"$msg" || { echo "unexpected error: $msg" >&2; exit 1; }
+rm -rf "$out"
+echo "scripts/test.sh: all checks passed"
