@@ -86,6 +86,14 @@ pub trait Env: Send {
     fn max_episode_steps(&self) -> Option<usize> {
         None
     }
+
+    /// Whether stepping this env calls into the embedded Python interpreter (a Gymnasium env).
+    ///
+    /// [`crate::VecEnv`] then steps the whole vector under one attachment to the interpreter
+    /// instead of one per env and step. Wrappers forward it.
+    fn uses_python(&self) -> bool {
+        false
+    }
 }
 
 impl<E: Env + ?Sized> Env for Box<E> {
@@ -106,5 +114,8 @@ impl<E: Env + ?Sized> Env for Box<E> {
     }
     fn max_episode_steps(&self) -> Option<usize> {
         (**self).max_episode_steps()
+    }
+    fn uses_python(&self) -> bool {
+        (**self).uses_python()
     }
 }

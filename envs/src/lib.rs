@@ -15,7 +15,8 @@ mod checker;
 pub mod classic;
 mod env;
 mod error;
-// gymnasium adapter: added with the pyo3 work
+#[cfg(feature = "gymnasium")]
+pub mod gymnasium;
 mod normalize;
 mod registry;
 mod space;

@@ -37,6 +37,8 @@ pub struct VecEnv {
     obs_dim: usize,
     steps: Vec<u64>,
     started: bool,
+    /// Some env calls into Python: step the vector under one attachment to the interpreter.
+    python: bool,
 }
 
 impl VecEnv {
@@ -68,11 +70,13 @@ impl VecEnv {
         }
         let obs_dim = obs_space.flat_dim();
         let n = envs.len();
+        let python = envs.iter().any(|e| e.uses_python());
         Ok(Self {
             envs,
             obs_dim,
             steps: vec![0; n],
             started: false,
+            python,
         })
     }
 
@@ -104,6 +108,10 @@ impl VecEnv {
     /// Resets every env, env `i` with seed `seed + i` (see [`env_seeds`]); returns the first
     /// observations, `[n, obs_dim]`.
     pub fn reset(&mut self, seed: u64) -> Result<Vec<f64>, EnvError> {
+        with_python_attached(self.python, || self.reset_all(seed))
+    }
+
+    fn reset_all(&mut self, seed: u64) -> Result<Vec<f64>, EnvError> {
         let seeds = env_seeds(seed, self.envs.len());
         let mut obs = Vec::with_capacity(self.envs.len() * self.obs_dim);
         for (index, (env, seed)) in self.envs.iter_mut().zip(seeds).enumerate() {
@@ -116,7 +124,14 @@ impl VecEnv {
     }
 
     /// Steps env `i` with `actions[i]`, resetting those whose episode ends.
+    ///
+    /// When the envs call into Python (Gymnasium envs), the whole vector steps under one
+    /// attachment to the interpreter.
     pub fn step(&mut self, actions: &[Action]) -> Result<VecStep, EnvError> {
+        with_python_attached(self.python, || self.step_all(actions))
+    }
+
+    fn step_all(&mut self, actions: &[Action]) -> Result<VecStep, EnvError> {
         let n = self.envs.len();
         if !self.started {
             return Err(EnvError::NeedsReset {
@@ -164,6 +179,23 @@ impl VecEnv {
         }
         Ok(out)
     }
+}
+
+/// Runs `f` attached to the Python interpreter if `attach`, so that the Gymnasium envs `f`
+/// steps find the interpreter already attached (a nested attach is a counter increment) instead
+/// of taking and releasing the GIL once per env.
+#[cfg(feature = "gymnasium")]
+fn with_python_attached<R>(attach: bool, f: impl FnOnce() -> R) -> R {
+    if attach {
+        crate::gymnasium::with_python(|_py| f())
+    } else {
+        f()
+    }
+}
+
+#[cfg(not(feature = "gymnasium"))]
+fn with_python_attached<R>(_attach: bool, f: impl FnOnce() -> R) -> R {
+    f()
 }
 
 fn non_finite(env: &dyn Env, index: usize, step: u64, what: &'static str) -> EnvError {

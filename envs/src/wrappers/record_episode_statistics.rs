@@ -49,4 +49,7 @@ impl<E: Env> Env for RecordEpisodeStatistics<E> {
     fn max_episode_steps(&self) -> Option<usize> {
         self.env.max_episode_steps()
     }
+    fn uses_python(&self) -> bool {
+        self.env.uses_python()
+    }
 }

@@ -63,4 +63,7 @@ impl<E: Env> Env for TimeLimit<E> {
     fn max_episode_steps(&self) -> Option<usize> {
         Some(self.max_episode_steps)
     }
+    fn uses_python(&self) -> bool {
+        self.env.uses_python()
+    }
 }

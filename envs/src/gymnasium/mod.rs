@@ -1,0 +1,354 @@
+//! Real Gymnasium envs (MuJoCo included) through an embedded CPython, with pyo3.
+//!
+//! [`GymEnv::make`] wraps `gymnasium.make(id)`, so the env has Gymnasium's own wrappers (its
+//! `TimeLimit` among them: truncation comes from Python). [`crate::make`] uses it for every id
+//! that is not a native one, and [`crate::VecEnv`] steps a vector of them under one attachment
+//! to the interpreter (see [`crate::Env::uses_python`]); autoreset stays in Rust.
+//!
+//! Before the first env, [`python_setup`] finds the project's venv and checks it (it runs by
+//! itself with the default search if nobody called it):
+//!
+//! ```no_run
+//! use critic_envs::Env;
+//! use critic_envs::gymnasium::{GymEnv, python_setup};
+//!
+//! let info = python_setup(None)?; // or Some(path), from --python-venv
+//! eprintln!("{info}");
+//! let mut env = GymEnv::make("Hopper-v5")?;
+//! let first = env.reset(Some(0))?;
+//! # Ok::<(), critic_envs::EnvError>(())
+//! ```
+//!
+//! Conversions: Box spaces of float32 or float64 and Discrete spaces (starting at 0) only.
+//! Observations are read from numpy's buffer (float32 ones widened to `f64`); Box actions go to
+//! Python as a numpy array of the action space's dtype, Discrete ones as a Python int. The
+//! float-valued scalars of the info dict land in [`crate::Info::values`]. A Python exception becomes an
+//! [`EnvError::Other`] naming its type and message; an id Gymnasium does not know becomes
+//! [`EnvError::UnknownEnv`]. As with the native envs, `step` before the first `reset` or after a
+//! step that terminated returns [`EnvError::NeedsReset`] (Gymnasium would step on); stepping on
+//! after a truncation is allowed.
+//!
+//! Threads: any thread may use the envs. Python code of your own on a thread that also runs
+//! these envs should go through [`with_python`] rather than `Python::attach` (see there why).
+
+mod convert;
+mod setup;
+
+use std::cell::Cell;
+use std::fmt;
+
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+
+pub use setup::{
+    GYMNASIUM_VERSION, MUJOCO_VERSION, NUMPY_VERSION, PythonInfo, VENV_ENV_VAR, VenvSource,
+    python_info, python_setup,
+};
+
+use crate::{Action, Env, EnvError, Reset, Space, Step};
+use convert::{FloatDtype, action_to_py, describe_py_err, other, read_f64s, read_info};
+
+/// [`Python::attach`], keeping this thread's Python thread state alive afterwards.
+///
+/// A plain `Python::attach` on a thread with no thread state creates one and destroys it when
+/// it returns, so every call gets a fresh one. pybind11 extensions remember a thread's state
+/// across calls, and MuJoCo's bindings then deadlock (seen with two threads stepping MuJoCo
+/// envs: a thread waits for the GIL it holds itself). So the first call on each thread takes
+/// one extra, never-released `PyGILState_Ensure`, which keeps its thread state for the life
+/// of the thread, as the thread that started the interpreter has anyway. This also makes
+/// later attaches cheaper (no thread state to build and tear down).
+///
+/// Every Python call of this module goes through it; use it instead of `Python::attach` for
+/// your own Python code on a thread that also runs Gymnasium envs.
+pub fn with_python<F, R>(f: F) -> R
+where
+    F: for<'py> FnOnce(Python<'py>) -> R,
+{
+    thread_local! {
+        static PINNED: Cell<bool> = const { Cell::new(false) };
+    }
+    Python::attach(|py| {
+        if !PINNED.with(Cell::get) {
+            // SAFETY: the thread is attached, so this only increments its thread state's
+            // counter; the matching release never comes, on purpose.
+            let _ = unsafe { pyo3::ffi::PyGILState_Ensure() };
+            PINNED.with(|p| p.set(true));
+        }
+        f(py)
+    })
+}
+
+/// One Gymnasium env, made by `gymnasium.make(id)` in the embedded Python.
+///
+/// `Send`: it holds only owned references to Python objects, which any thread may use while
+/// attached to the interpreter.
+pub struct GymEnv {
+    id: String,
+    env: Py<PyAny>,
+    /// `env.step` and `env.reset`, looked up once.
+    step_fn: Py<PyAny>,
+    reset_fn: Py<PyAny>,
+    observation_space: Space,
+    action_space: Space,
+    action_dtype: Option<FloatDtype>,
+    max_episode_steps: Option<usize>,
+    /// Why the env cannot step now, if it cannot.
+    blocked: Option<&'static str>,
+}
+
+impl fmt::Debug for GymEnv {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("GymEnv")
+            .field("id", &self.id)
+            .field("observation_space", &self.observation_space.describe())
+            .field("action_space", &self.action_space.describe())
+            .field("max_episode_steps", &self.max_episode_steps)
+            .finish_non_exhaustive()
+    }
+}
+
+impl GymEnv {
+    /// `gymnasium.make(id)`, after [`python_setup`] (with the default search, if it has not run).
+    ///
+    /// For one of Gymnasium's MuJoCo envs, first checks once that `mujoco` imports, at the
+    /// pinned [`MUJOCO_VERSION`]. An id Gymnasium does not know gives [`EnvError::UnknownEnv`];
+    /// a missing Python package [`EnvError::Python`]; an exception while making the env
+    /// [`EnvError::Other`].
+    pub fn make(id: &str) -> Result<Self, EnvError> {
+        setup::ensure_python()?;
+        with_python(|py| Self::make_attached(py, id))
+    }
+
+    fn make_attached(py: Python<'_>, id: &str) -> Result<Self, EnvError> {
+        let gym = py.import("gymnasium").map_err(|e| {
+            EnvError::Python(format!(
+                "cannot import gymnasium: {}; {}",
+                describe_py_err(py, &e),
+                setup::SETUP_HINT
+            ))
+        })?;
+        let spec = gym
+            .call_method1("spec", (id,))
+            .map_err(|e| make_error(py, &gym, id, &e))?;
+        let entry_point: String = spec
+            .getattr("entry_point")
+            .and_then(|e| e.extract())
+            .unwrap_or_default();
+        if entry_point.starts_with("gymnasium.envs.mujoco") {
+            setup::check_mujoco(py, id)?;
+        }
+        let env = gym
+            .call_method1("make", (id,))
+            .map_err(|e| make_error(py, &gym, id, &e))?;
+        let env_spec = env
+            .getattr("spec")
+            .map_err(|e| other(py, id, "reading env.spec", &e))?;
+        let full_id = env_spec
+            .getattr("id")
+            .and_then(|i| i.extract::<String>())
+            .unwrap_or_else(|_| id.to_string());
+        let max_episode_steps = env_spec
+            .getattr("max_episode_steps")
+            .and_then(|m| m.extract::<Option<usize>>())
+            .unwrap_or(None);
+        let (observation_space, _) = convert::convert_space(
+            py,
+            &env.getattr("observation_space")
+                .map_err(|e| other(py, &full_id, "reading the observation space", &e))?,
+            &full_id,
+            "observation",
+        )?;
+        let (action_space, action_dtype) = convert::convert_space(
+            py,
+            &env.getattr("action_space")
+                .map_err(|e| other(py, &full_id, "reading the action space", &e))?,
+            &full_id,
+            "action",
+        )?;
+        let method = |name: &str| {
+            env.getattr(name)
+                .map(Bound::unbind)
+                .map_err(|e| other(py, &full_id, &format!("looking up env.{name}"), &e))
+        };
+        Ok(Self {
+            step_fn: method("step")?,
+            reset_fn: method("reset")?,
+            env: env.clone().unbind(),
+            id: full_id,
+            observation_space,
+            action_space,
+            action_dtype,
+            max_episode_steps,
+            blocked: Some("before reset"),
+        })
+    }
+
+    /// The Gymnasium env object (with its wrappers), for what the [`Env`] trait does not cover.
+    pub fn py_env(&self) -> &Py<PyAny> {
+        &self.env
+    }
+
+    /// The attribute `name` of `env.unwrapped` (the env under Gymnasium's wrappers) as a flat
+    /// `f64` vector: `unwrapped_attr("state")` is CartPole's `[x, x_dot, theta, theta_dot]`.
+    /// Numbers, sequences and numpy arrays of any shape work.
+    pub fn unwrapped_attr(&self, name: &str) -> Result<Vec<f64>, EnvError> {
+        with_python(|py| {
+            let value = self
+                .env
+                .bind(py)
+                .getattr("unwrapped")
+                .and_then(|u| u.getattr(name))
+                .map_err(|e| other(py, &self.id, &format!("reading env.unwrapped.{name}"), &e))?;
+            read_f64s(&value).map_err(|e| {
+                other(
+                    py,
+                    &self.id,
+                    &format!("converting env.unwrapped.{name} to floats"),
+                    &e,
+                )
+            })
+        })
+    }
+}
+
+/// The error for a failed `gymnasium.spec(id)` or `gymnasium.make(id)`.
+fn make_error(py: Python<'_>, gym: &Bound<'_, PyModule>, id: &str, err: &PyErr) -> EnvError {
+    let is = |name: &str| {
+        gym.getattr("error")
+            .and_then(|m| m.getattr(name))
+            .is_ok_and(|ty| err.is_instance(py, &ty))
+    };
+    let message = err.value(py).to_string();
+    if is("UnregisteredEnv") || is("DeprecatedEnv") {
+        let mut unknown = crate::registry::unknown_env(id);
+        if let EnvError::UnknownEnv { known, .. } = &mut unknown {
+            known.push_str(&format!(
+                "; or any id registered with Gymnasium (Gymnasium says: {message})"
+            ));
+        }
+        return unknown;
+    }
+    if is("DependencyNotInstalled") {
+        return EnvError::Python(format!(
+            "env `{id}` needs a Python package the venv lacks ({}); install the pinned packages \
+             of requirements.txt: {}",
+            describe_py_err(py, err),
+            setup::SETUP_HINT
+        ));
+    }
+    other(py, id, "gymnasium.make", err)
+}
+
+impl Env for GymEnv {
+    fn id(&self) -> &str {
+        &self.id
+    }
+
+    fn observation_space(&self) -> &Space {
+        &self.observation_space
+    }
+
+    fn action_space(&self) -> &Space {
+        &self.action_space
+    }
+
+    fn reset(&mut self, seed: Option<u64>) -> Result<Reset, EnvError> {
+        with_python(|py| {
+            let fail = |what: &str, e: PyErr| other(py, &self.id, what, &e);
+            let kwargs = PyDict::new(py);
+            kwargs
+                .set_item(pyo3::intern!(py, "seed"), seed)
+                .map_err(|e| fail("reset", e))?;
+            let out = self
+                .reset_fn
+                .bind(py)
+                .call((), Some(&kwargs))
+                .map_err(|e| fail("reset", e))?;
+            let out = out.cast_into::<PyTuple>().map_err(|e| EnvError::Other {
+                env: self.id.clone(),
+                message: format!("reset returned {e}, not an (obs, info) tuple"),
+            })?;
+            if out.len() != 2 {
+                return Err(EnvError::Other {
+                    env: self.id.clone(),
+                    message: format!("reset returned a tuple of {}, not (obs, info)", out.len()),
+                });
+            }
+            let item = |i| {
+                out.get_item(i)
+                    .map_err(|e| fail("reading reset's result", e))
+            };
+            let obs = read_f64s(&item(0)?).map_err(|e| fail("reading the observation", e))?;
+            let info = read_info(&item(1)?).map_err(|e| fail("reading the info dict", e))?;
+            self.blocked = None;
+            Ok(Reset { obs, info })
+        })
+    }
+
+    fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
+        if let Some(reason) = self.blocked {
+            return Err(EnvError::NeedsReset {
+                env: self.id.clone(),
+                reason,
+            });
+        }
+        with_python(|py| {
+            let fail = |what: &str, e: PyErr| other(py, &self.id, what, &e);
+            let action = action_to_py(py, &self.id, &self.action_space, self.action_dtype, action)?;
+            let out = self
+                .step_fn
+                .bind(py)
+                .call1((action,))
+                .map_err(|e| fail("step", e))?;
+            let out = out.cast_into::<PyTuple>().map_err(|e| EnvError::Other {
+                env: self.id.clone(),
+                message: format!(
+                    "step returned {e}, not an (obs, reward, terminated, truncated, info) tuple"
+                ),
+            })?;
+            if out.len() != 5 {
+                return Err(EnvError::Other {
+                    env: self.id.clone(),
+                    message: format!(
+                        "step returned a tuple of {}, not (obs, reward, terminated, truncated, \
+                         info)",
+                        out.len()
+                    ),
+                });
+            }
+            let item = |i| {
+                out.get_item(i)
+                    .map_err(|e| fail("reading step's result", e))
+            };
+            let obs = read_f64s(&item(0)?).map_err(|e| fail("reading the observation", e))?;
+            let reward: f64 = item(1)?
+                .extract()
+                .map_err(|e| fail("reading the reward", e))?;
+            let terminated = item(2)?
+                .is_truthy()
+                .map_err(|e| fail("reading terminated", e))?;
+            let truncated = item(3)?
+                .is_truthy()
+                .map_err(|e| fail("reading truncated", e))?;
+            let info = read_info(&item(4)?).map_err(|e| fail("reading the info dict", e))?;
+            if terminated {
+                self.blocked = Some("after the episode terminated");
+            }
+            Ok(Step {
+                obs,
+                reward,
+                terminated,
+                truncated,
+                info,
+            })
+        })
+    }
+
+    fn max_episode_steps(&self) -> Option<usize> {
+        self.max_episode_steps
+    }
+
+    fn uses_python(&self) -> bool {
+        true
+    }
+}
