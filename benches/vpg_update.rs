@@ -57,7 +57,7 @@ fn bench(c: &mut Criterion) {
     group.bench_function("critic_forward", |b| {
         let critic = agent.critic.valid();
         let obs = batch.obs.clone().inner();
-        b.iter(|| critic::algo::to_vec(critic.forward(obs.clone())))
+        b.iter(|| critic::tensor::to_f32s(critic.forward(obs.clone())))
     });
     group.bench_function("value_step", |b| {
         b.iter(|| {

@@ -1,10 +1,11 @@
 //! Deterministic evaluation and the paper's value-estimation error.
 
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::Device;
 use critic_envs::{Env, ObsNormalizer};
 
 use crate::nn::{Actor, Critic};
-use crate::trainer::{TrainError, mode_actions};
+use crate::tensor::rows_to_tensor;
+use crate::trainer::TrainError;
 
 /// Results of evaluation episodes run with the deterministic policy (the mean action).
 #[derive(Clone, Debug, PartialEq)]
@@ -35,21 +36,14 @@ pub fn evaluate(
         if let Some(n) = normalizer {
             n.normalize(&mut obs);
         }
-        let dim = obs.len();
-        Tensor::<2>::from_data(
-            TensorData::new(
-                obs.into_iter().map(|x| x as f32).collect::<Vec<_>>(),
-                [1, dim],
-            ),
-            device,
-        )
+        rows_to_tensor(&obs, obs.len(), device)
     };
     for k in 0..episodes {
         let mut obs = to_tensor(env.reset(Some(seed.wrapping_add(k as u64)))?.obs);
         let v0 = critic.forward(obs.clone()).into_scalar::<f32>() as f64;
         let (mut ret, mut disc, mut discount, mut len) = (0.0, 0.0, 1.0, 0usize);
         loop {
-            let action = mode_actions(&actor.forward(obs)).remove(0);
+            let action = actor.forward(obs).mode().remove(0);
             let step = env.step(&action)?;
             if !step.reward.is_finite() || step.obs.iter().any(|x| !x.is_finite()) {
                 return Err(critic_envs::EnvError::NonFinite {

@@ -40,6 +40,7 @@ pub mod plot;
 pub mod policy;
 pub mod presets;
 pub mod run;
+pub mod tensor;
 pub mod trainer;
 
 pub use burn;

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use burn::tensor::{Device, Tensor, TensorData};
+use burn::tensor::{Device, Tensor};
 use critic_envs::{Action, ObsNormalizer, Space};
 use rand::Rng;
 use rand::SeedableRng;
@@ -10,7 +10,8 @@ use rand::SeedableRng;
 use crate::checkpoint::{self, ACTOR_FILE, CRITIC_FILE, NORMALIZER_FILE};
 use crate::config::TrainConfig;
 use crate::nn::{Actor, Critic};
-use crate::trainer::{TrainError, mode_actions, sample_actions};
+use crate::tensor::rows_to_tensor;
+use crate::trainer::TrainError;
 
 /// How [`Policy::act`] chooses an action.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -84,11 +85,7 @@ impl Policy {
         if let Some(n) = &self.normalizer {
             n.normalize(&mut obs);
         }
-        let data = TensorData::new(
-            obs.into_iter().map(|x| x as f32).collect::<Vec<_>>(),
-            [1, self.obs_dim],
-        );
-        Ok(Tensor::from_data(data, &self.device))
+        Ok(rows_to_tensor(&obs, self.obs_dim, &self.device))
     }
 
     /// The action for one raw observation, clipped to the action bounds.
@@ -100,8 +97,8 @@ impl Policy {
     ) -> Result<Action, TrainError> {
         let dist = self.actor.forward(self.input(obs)?);
         let action = match mode {
-            ActMode::Deterministic => mode_actions(&dist).remove(0),
-            ActMode::Sampled => sample_actions(&dist, &self.action_space, rng).1.remove(0),
+            ActMode::Deterministic => dist.mode().remove(0),
+            ActMode::Sampled => dist.sample(rng).1.remove(0),
         };
         Ok(match (action, &self.action_space) {
             (Action::Box(a), Space::Box(b)) => Action::Box(b.clip(&a)),

@@ -14,16 +14,16 @@ use std::collections::VecDeque;
 use std::time::Instant;
 
 use burn::module::Module;
-use burn::tensor::{Device, Tensor, TensorData};
-use critic_envs::{Action, Env, EnvError, ObsNormalizer, Space, VecEnv};
-use rand::{Rng, SeedableRng};
+use burn::tensor::Device;
+use critic_envs::{Env, EnvError, ObsNormalizer, Space, VecEnv};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::algo::{Agent, Batch, PolicyUpdate, UpdateStats, to_vec};
+use crate::algo::{Agent, Batch, PolicyUpdate, UpdateStats};
 use crate::buffer::{RolloutBuffer, explained_variance};
 use crate::config::{ConfigError, TrainConfig};
 use crate::eval::{EvalStats, evaluate};
-use crate::nn::PolicyOutput;
+use crate::tensor::{rows_to_tensor, to_f32s, to_f64s};
 
 /// What can stop training.
 #[derive(Debug, thiserror::Error)]
@@ -304,20 +304,12 @@ impl Trainer {
         let actor = self.agent.actor.valid();
         let critic = self.agent.critic.valid();
         let (n, obs_dim) = (self.envs.num_envs(), self.envs.obs_dim());
-        let action_space = self.envs.action_space().clone();
         let (mut count, mut ret_sum, mut len_sum) = (0usize, 0.0, 0.0);
         self.buffer.clear();
-        let mut obs_f32 = Vec::with_capacity(n * obs_dim);
         for _ in 0..self.config.num_steps {
-            obs_f32.clear();
-            obs_f32.extend(self.obs.iter().map(|x| *x as f32));
-            let obs_t = Tensor::<2>::from_data(
-                TensorData::new(obs_f32.clone(), [n, obs_dim]),
-                &self.device,
-            );
-            let values = to_f64(critic.forward(obs_t.clone()));
-            let (raw, actions) =
-                sample_actions(&actor.forward(obs_t), &action_space, &mut self.action_rng);
+            let obs_t = rows_to_tensor(&self.obs, obs_dim, &self.device);
+            let values = to_f64s(critic.forward(obs_t.clone()));
+            let (raw, actions) = actor.forward(obs_t.clone()).sample(&mut self.action_rng);
             let step = self.envs.step(&actions)?;
             self.env_steps += n as u64;
 
@@ -337,14 +329,8 @@ impl Trainer {
                 if self.config.normalize_observations {
                     self.normalizer.normalize(&mut finals);
                 }
-                let t = Tensor::<2>::from_data(
-                    TensorData::new(
-                        finals.iter().map(|x| *x as f32).collect::<Vec<_>>(),
-                        [truncated.len(), obs_dim],
-                    ),
-                    &self.device,
-                );
-                for (&i, v) in truncated.iter().zip(to_f64(critic.forward(t))) {
+                let t = rows_to_tensor(&finals, obs_dim, &self.device);
+                for (&i, v) in truncated.iter().zip(to_f64s(critic.forward(t))) {
                     final_values[i] = v;
                 }
             }
@@ -358,7 +344,7 @@ impl Trainer {
                 self.recent_returns.push_back(ep.episode_return);
             }
             self.buffer.push(
-                &obs_f32,
+                &to_f32s(obs_t),
                 &raw,
                 &values,
                 &step.rewards,
@@ -371,14 +357,8 @@ impl Trainer {
                 self.normalizer.update_and_normalize(&mut self.obs);
             }
         }
-        let obs_t = Tensor::<2>::from_data(
-            TensorData::new(
-                self.obs.iter().map(|x| *x as f32).collect::<Vec<_>>(),
-                [n, obs_dim],
-            ),
-            &self.device,
-        );
-        let last_values = to_f64(critic.forward(obs_t));
+        let obs_t = rows_to_tensor(&self.obs, obs_dim, &self.device);
+        let last_values = to_f64s(critic.forward(obs_t));
         let mean = |s: f64| (count > 0).then(|| s / count as f64);
         Ok((count, mean(ret_sum), mean(len_sum), last_values))
     }
@@ -399,88 +379,4 @@ impl Trainer {
 /// crossed a multiple of `every` (never when `every` is 0).
 pub(crate) fn crossed(steps: u64, batch: u64, every: u64) -> bool {
     every > 0 && steps / every > (steps - batch) / every
-}
-
-fn to_f64(t: Tensor<1>) -> Vec<f64> {
-    to_vec(t).into_iter().map(f64::from).collect()
-}
-
-/// Samples one action per row of the policy's output: returns the raw samples as stored in
-/// the buffer (`[n, act_dim]`) and the env actions.
-pub(crate) fn sample_actions<R: Rng>(
-    dist: &PolicyOutput,
-    space: &Space,
-    rng: &mut R,
-) -> (Vec<f32>, Vec<Action>) {
-    match dist {
-        PolicyOutput::Gaussian { mean, log_std } => {
-            let [n, act] = mean.dims();
-            let mean = to_vec(mean.clone());
-            let std: Vec<f64> = to_vec(log_std.clone())
-                .iter()
-                .map(|l| (*l as f64).exp())
-                .collect();
-            let noise = crate::nn::standard_normal(rng, n * act);
-            let raw: Vec<f32> = (0..n * act)
-                .map(|k| (mean[k] as f64 + std[k % act] * noise[k]) as f32)
-                .collect();
-            let actions = raw
-                .chunks(act)
-                .map(|a| Action::Box(a.iter().map(|x| *x as f64).collect()))
-                .collect();
-            (raw, actions)
-        }
-        PolicyOutput::Categorical { logits } => {
-            let [n, k] = logits.dims();
-            let logits = to_vec(logits.clone());
-            let mut raw = Vec::with_capacity(n);
-            let mut actions = Vec::with_capacity(n);
-            debug_assert!(matches!(space, Space::Discrete(m) if *m == k));
-            for row in logits.chunks(k) {
-                let max = row.iter().fold(f32::NEG_INFINITY, |m, x| m.max(*x)) as f64;
-                let weights: Vec<f64> = row.iter().map(|x| (*x as f64 - max).exp()).collect();
-                let total: f64 = weights.iter().sum();
-                let u = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * total;
-                let mut acc = 0.0;
-                let mut choice = k - 1;
-                for (i, w) in weights.iter().enumerate() {
-                    acc += w;
-                    if u < acc {
-                        choice = i;
-                        break;
-                    }
-                }
-                raw.push(choice as f32);
-                actions.push(Action::Discrete(choice));
-            }
-            (raw, actions)
-        }
-    }
-}
-
-/// The deterministic action of each row: the Gaussian mean, or the most likely discrete action.
-pub(crate) fn mode_actions(dist: &PolicyOutput) -> Vec<Action> {
-    match dist {
-        PolicyOutput::Gaussian { mean, .. } => {
-            let [_, act] = mean.dims();
-            let mean = to_vec(mean.clone());
-            mean.chunks(act)
-                .map(|a| Action::Box(a.iter().map(|x| *x as f64).collect()))
-                .collect()
-        }
-        PolicyOutput::Categorical { logits } => {
-            let [_, k] = logits.dims();
-            let logits = to_vec(logits.clone());
-            logits
-                .chunks(k)
-                .map(|row| {
-                    Action::Discrete(
-                        row.iter()
-                            .enumerate()
-                            .fold(0, |best, (i, x)| if *x > row[best] { i } else { best }),
-                    )
-                })
-                .collect()
-        }
-    }
 }

@@ -125,11 +125,3 @@ impl Batch {
 pub(crate) fn scalar(t: Tensor<1>) -> f64 {
     t.into_scalar::<f32>() as f64
 }
-
-/// Reads a tensor's values as `f32`s.
-pub fn to_vec<const D: usize>(t: Tensor<D>) -> Vec<f32> {
-    t.into_data()
-        .convert::<f32>()
-        .try_into_vec::<f32>()
-        .expect("f32 tensor data")
-}

@@ -60,8 +60,8 @@ mod tests {
     use rand::SeedableRng;
 
     use super::clip_grad_norm;
-    use crate::algo::to_vec;
     use crate::nn::CriticConfig;
+    use crate::tensor::to_f32s;
 
     /// Gradients of a small critic for a fixed loss, and their flat values.
     fn grads() -> (crate::nn::Critic, GradientsParams) {
@@ -80,8 +80,8 @@ mod tests {
     fn flat(critic: &crate::nn::Critic, grads: &GradientsParams) -> Vec<f32> {
         let mut out = Vec::new();
         for layer in critic.body.layers.iter().chain([&critic.head]) {
-            out.extend(to_vec(grads.get::<2>(layer.weight.id).unwrap()));
-            out.extend(to_vec(
+            out.extend(to_f32s(grads.get::<2>(layer.weight.id).unwrap()));
+            out.extend(to_f32s(
                 grads.get::<1>(layer.bias.as_ref().unwrap().id).unwrap(),
             ));
         }

@@ -9,7 +9,7 @@ mod clip;
 mod ppo;
 mod vpg;
 
-pub use agent::{Agent, Batch, to_vec};
+pub use agent::{Agent, Batch};
 pub use clip::clip_grad_norm;
 pub use ppo::Ppo;
 pub use vpg::Vpg;

@@ -3,8 +3,9 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::agent::{scalar, to_vec};
+use super::agent::scalar;
 use super::{Agent, Batch, PolicyUpdate, UpdateStats, ratio_stats};
+use crate::tensor::to_f32s;
 
 /// Proximal policy optimisation with the clipped surrogate objective, as the paper's baseline.
 ///
@@ -93,7 +94,7 @@ impl PolicyUpdate for Ppo {
                 v_norm += agent.step_critic(&mut grads);
 
                 policy_loss += scalar(pg_loss);
-                let log_ratio = to_vec(log_ratio.detach());
+                let log_ratio = to_f32s(log_ratio.detach());
                 let (mx, mn, k) = ratio_stats(&log_ratio);
                 ratio_max = ratio_max.max(mx);
                 ratio_min = ratio_min.min(mn);

@@ -1,8 +1,9 @@
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::agent::{scalar, to_vec};
+use super::agent::scalar;
 use super::{Agent, Batch, PolicyUpdate, UpdateStats, ratio_stats};
+use crate::tensor::to_f32s;
 
 /// Vanilla policy gradient with `value_steps` full-batch critic steps per iteration
 /// ("VPG-repeat-K" in the paper).
@@ -63,7 +64,7 @@ impl PolicyUpdate for Vpg {
             .forward(batch.obs.clone())
             .log_prob(batch.actions.clone());
         let (ratio_max, ratio_min, approx_kl) =
-            ratio_stats(&to_vec(new_log_prob.detach() - log_prob.detach()));
+            ratio_stats(&to_f32s(new_log_prob.detach() - log_prob.detach()));
         UpdateStats {
             policy_loss,
             value_loss_before,

@@ -1,14 +1,16 @@
 use burn::module::{Module, Param};
 use burn::nn::Linear;
 use burn::tensor::{Device, Tensor};
-use critic_envs::Space;
+use critic_envs::{Action, Space};
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::distribution::{
     categorical_entropy, categorical_log_prob, gaussian_entropy, gaussian_log_prob,
 };
+use super::init::{standard_normal, unit};
 use super::mlp::{Mlp, orthogonal_linear};
+use crate::tensor::to_f32s;
 
 /// Shape and initialisation of the policy network.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -89,6 +91,82 @@ impl PolicyOutput {
             PolicyOutput::Categorical { logits } => {
                 let [batch, _] = actions.dims();
                 categorical_log_prob(logits.clone(), actions.reshape([batch]).int())
+            }
+        }
+    }
+
+    /// Samples one action per row: the raw samples as the buffer stores them (`[batch, act]`,
+    /// a discrete index as a float; Gaussian samples are not clipped) and the env actions.
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> (Vec<f32>, Vec<Action>) {
+        match self {
+            PolicyOutput::Gaussian { mean, log_std } => {
+                let [n, act] = mean.dims();
+                let mean = to_f32s(mean.clone());
+                let std: Vec<f64> = to_f32s(log_std.clone())
+                    .iter()
+                    .map(|l| (*l as f64).exp())
+                    .collect();
+                let noise = standard_normal(rng, n * act);
+                let raw: Vec<f32> = (0..n * act)
+                    .map(|k| (mean[k] as f64 + std[k % act] * noise[k]) as f32)
+                    .collect();
+                let actions = raw
+                    .chunks(act)
+                    .map(|a| Action::Box(a.iter().map(|x| *x as f64).collect()))
+                    .collect();
+                (raw, actions)
+            }
+            PolicyOutput::Categorical { logits } => {
+                let [_, k] = logits.dims();
+                let choices: Vec<usize> = to_f32s(logits.clone())
+                    .chunks(k)
+                    .map(|row| {
+                        // Inverse-CDF draw from the softmax of the row.
+                        let max = row.iter().fold(f32::NEG_INFINITY, |m, x| m.max(*x)) as f64;
+                        let weights: Vec<f64> =
+                            row.iter().map(|x| (*x as f64 - max).exp()).collect();
+                        let u = unit(rng) * weights.iter().sum::<f64>();
+                        let mut acc = 0.0;
+                        weights
+                            .iter()
+                            .position(|w| {
+                                acc += w;
+                                u < acc
+                            })
+                            .unwrap_or(k - 1)
+                    })
+                    .collect();
+                (
+                    choices.iter().map(|c| *c as f32).collect(),
+                    choices.into_iter().map(Action::Discrete).collect(),
+                )
+            }
+        }
+    }
+
+    /// The deterministic action of each row: the Gaussian mean, or the most likely discrete
+    /// action (the first on ties).
+    pub fn mode(&self) -> Vec<Action> {
+        match self {
+            PolicyOutput::Gaussian { mean, .. } => {
+                let [_, act] = mean.dims();
+                to_f32s(mean.clone())
+                    .chunks(act)
+                    .map(|a| Action::Box(a.iter().map(|x| *x as f64).collect()))
+                    .collect()
+            }
+            PolicyOutput::Categorical { logits } => {
+                let [_, k] = logits.dims();
+                to_f32s(logits.clone())
+                    .chunks(k)
+                    .map(|row| {
+                        Action::Discrete(
+                            row.iter()
+                                .enumerate()
+                                .fold(0, |best, (i, x)| if *x > row[best] { i } else { best }),
+                        )
+                    })
+                    .collect()
             }
         }
     }

@@ -55,7 +55,7 @@ mod tests {
     use super::*;
     use burn::tensor::{Device, TensorData};
 
-    use crate::algo::to_vec;
+    use crate::tensor::to_f32s;
 
     #[test]
     fn gaussian_log_prob_and_entropy_match_the_closed_form() {
@@ -64,7 +64,7 @@ mod tests {
             Tensor::<2>::from_data(TensorData::new(vec![0.0f32, 1.0, -0.5, 2.0], [2, 2]), &d);
         let log_std = Tensor::<1>::from_data(TensorData::new(vec![-0.5f32, 0.3], [2]), &d);
         let a = Tensor::<2>::from_data(TensorData::new(vec![0.2f32, 0.0, 1.0, 2.5], [2, 2]), &d);
-        let got = to_vec(gaussian_log_prob(mean, log_std.clone(), a));
+        let got = to_f32s(gaussian_log_prob(mean, log_std.clone(), a));
         let (m, ls, a) = ([0.0, 1.0, -0.5, 2.0], [-0.5f64, 0.3], [0.2, 0.0, 1.0, 2.5]);
         for row in 0..2 {
             let want: f64 = (0..2)
@@ -80,7 +80,7 @@ mod tests {
                 got[row]
             );
         }
-        let h = to_vec(gaussian_entropy(log_std))[0] as f64;
+        let h = to_f32s(gaussian_entropy(log_std))[0] as f64;
         let want: f64 = ls
             .iter()
             .map(|l| 0.5 + 0.5 * (2.0 * std::f64::consts::PI).ln() + l)
@@ -96,8 +96,8 @@ mod tests {
             &d,
         );
         let actions = Tensor::<1, Int>::from_data(TensorData::new(vec![1i64, 2], [2]), &d);
-        let lp = to_vec(categorical_log_prob(logits.clone(), actions));
-        let h = to_vec(categorical_entropy(logits));
+        let lp = to_f32s(categorical_log_prob(logits.clone(), actions));
+        let h = to_f32s(categorical_entropy(logits));
         for (row, (l, a)) in [([1.0f64, 2.0, 0.5], 1), ([-1.0, 0.0, 3.0], 2)]
             .iter()
             .enumerate()

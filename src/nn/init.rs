@@ -1,12 +1,17 @@
 use rand::Rng;
 
+/// A uniform draw from `[0, 1)` with 53 random bits (value-stable across rand versions).
+pub(crate) fn unit<R: Rng + ?Sized>(rng: &mut R) -> f64 {
+    (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+}
+
 /// Standard normal draws by the Box-Muller transform (value-stable across rand versions).
 pub(crate) fn standard_normal<R: Rng + ?Sized>(rng: &mut R, n: usize) -> Vec<f64> {
     let mut out = Vec::with_capacity(n + 1);
     while out.len() < n {
         // u1 in (0, 1], u2 in [0, 1).
-        let u1 = 1.0 - (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-        let u2 = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+        let u1 = 1.0 - unit(rng);
+        let u2 = unit(rng);
         let r = (-2.0 * u1.ln()).sqrt();
         let theta = std::f64::consts::TAU * u2;
         out.push(r * theta.cos());

@@ -19,6 +19,5 @@ pub use distribution::{
     categorical_entropy, categorical_log_prob, gaussian_entropy, gaussian_log_prob,
 };
 pub use init::orthogonal;
-pub(crate) use init::standard_normal;
 pub use mlp::Mlp;
 pub use tanh::tanh as fast_tanh;

@@ -48,7 +48,7 @@ mod tests {
             .collect();
         let n = xs.len();
         let t = Tensor::<1>::from_data(TensorData::new(xs.clone(), [n]), &Device::flex());
-        let ys = crate::algo::to_vec(tanh(t));
+        let ys = crate::tensor::to_f32s(tanh(t));
         for (x, y) in xs.iter().zip(ys) {
             assert!(
                 (y - x.tanh()).abs() <= 2.5e-7,
@@ -64,7 +64,7 @@ mod tests {
         let xs = vec![-3.0f32, -0.5, 0.0, 0.25, 2.0];
         let x = Tensor::<1>::from_data(TensorData::new(xs.clone(), [5]), &device).require_grad();
         let grads = tanh(x.clone()).sum().backward();
-        let g = crate::algo::to_vec(x.grad(&grads).expect("gradient"));
+        let g = crate::tensor::to_f32s(x.grad(&grads).expect("gradient"));
         for (x, g) in xs.iter().zip(g) {
             let want = 1.0 - x.tanh().powi(2);
             assert!((g - want).abs() < 1e-6, "d tanh({x}) = {g}, want {want}");
