@@ -7,9 +7,10 @@ fn main() {
         std::env::var("CARGO_CFG_TARGET_OS").as_deref(),
         Ok("linux" | "macos")
     );
-    if unix && std::env::var_os("CARGO_FEATURE_GYMNASIUM").is_some() {
-        if let Some(dir) = pyo3_build_config::get().lib_dir() {
-            println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
-        }
+    if unix
+        && std::env::var_os("CARGO_FEATURE_GYMNASIUM").is_some()
+        && let Some(dir) = pyo3_build_config::get().lib_dir()
+    {
+        println!("cargo:rustc-link-arg=-Wl,-rpath,{dir}");
     }
 }

@@ -158,7 +158,7 @@ impl RolloutBuffer {
         assert_eq!(last_values.len(), self.envs);
         let (t_max, n) = (self.steps, self.envs);
         let mut advantages = vec![0.0; t_max * n];
-        for e in 0..n {
+        for (e, &last_value) in last_values.iter().enumerate() {
             let mut next_advantage = 0.0;
             for t in (0..t_max).rev() {
                 let i = t * n + e;
@@ -170,7 +170,7 @@ impl RolloutBuffer {
                 } else if t + 1 < t_max {
                     self.values[i + n]
                 } else {
-                    last_values[e]
+                    last_value
                 };
                 let delta = self.rewards[i] + gamma * next_value - self.values[i];
                 let carry = if done {
@@ -210,6 +210,7 @@ pub fn explained_variance(y_hat: &[f64], y: &[f64]) -> f64 {
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
 

@@ -197,13 +197,13 @@ impl TrainConfig {
                 return bad(format!("{name} must be a positive number (got {v})"));
             }
         }
-        if !(self.max_grad_norm > 0.0) {
+        if self.max_grad_norm.is_nan() || self.max_grad_norm <= 0.0 {
             return bad(format!(
                 "max_grad_norm must be positive (got {})",
                 self.max_grad_norm
             ));
         }
-        if !(self.obs_clip > 0.0) {
+        if self.obs_clip.is_nan() || self.obs_clip <= 0.0 {
             return bad(format!("obs_clip must be positive (got {})", self.obs_clip));
         }
         if self.actor.hidden.contains(&0) || self.critic.hidden.contains(&0) {

@@ -83,10 +83,10 @@ fn resolve(cli: &Cli) -> Result<TrainConfig> {
     if let Some(env) = &cli.env {
         config.env = env.clone();
     }
-    if let Some(algo) = cli.algo {
-        if algo.as_str() != config.algo.name() {
-            config.algo = critic::config::default_algo(algo.as_str())?;
-        }
+    if let Some(algo) = cli.algo
+        && algo.as_str() != config.algo.name()
+    {
+        config.algo = critic::config::default_algo(algo.as_str())?;
     }
     if let Some(k) = cli.value_steps {
         match &mut config.algo {

@@ -8,7 +8,7 @@ use burn::tensor::{Device, Tensor, TensorData};
 /// If `rows.len()` is not a multiple of `dim`.
 pub fn rows_to_tensor(rows: &[f64], dim: usize, device: &Device) -> Tensor<2> {
     assert!(
-        dim > 0 && rows.len() % dim == 0,
+        dim > 0 && rows.len().is_multiple_of(dim),
         "rows do not have {dim} values each"
     );
     let values: Vec<f32> = rows.iter().map(|x| *x as f32).collect();

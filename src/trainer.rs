@@ -69,6 +69,18 @@ pub struct IterationStats {
     pub update_seconds: f64,
 }
 
+/// What a rollout reports besides the buffer it fills.
+struct Rollout {
+    /// Episodes that ended during the rollout.
+    episodes: usize,
+    /// Their mean return, if any ended.
+    episode_return: Option<f64>,
+    /// Their mean length, if any ended.
+    episode_length: Option<f64>,
+    /// Critic values of the observations after the last step, `[num_envs]`.
+    last_values: Vec<f64>,
+}
+
 /// RNG streams of a run, all derived from its seed.
 fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
     let mut r = ChaCha8Rng::seed_from_u64(seed);
@@ -238,13 +250,15 @@ impl Trainer {
 
     fn iteration_in_pool(&mut self) -> Result<IterationStats, TrainError> {
         let start = Instant::now();
-        let (episodes, episode_return, episode_length, last_values) = self.collect()?;
+        let rollout = self.collect()?;
         let rollout_seconds = start.elapsed().as_secs_f64();
 
         let update_start = Instant::now();
-        let adv = self
-            .buffer
-            .advantages(&last_values, self.config.gamma, self.config.gae_lambda);
+        let adv = self.buffer.advantages(
+            &rollout.last_values,
+            self.config.gamma,
+            self.config.gae_lambda,
+        );
         let explained_variance = explained_variance(&self.buffer.values, &adv.returns);
         let batch = Batch::new(
             &self.buffer.obs,
@@ -286,9 +300,9 @@ impl Trainer {
         Ok(IterationStats {
             iteration: self.iteration,
             env_steps: self.env_steps,
-            episodes,
-            episode_return,
-            episode_length,
+            episodes: rollout.episodes,
+            episode_return: rollout.episode_return,
+            episode_length: rollout.episode_length,
             explained_variance,
             update,
             eval,
@@ -298,9 +312,8 @@ impl Trainer {
         })
     }
 
-    /// Fills the buffer; returns the episodes that ended (count, mean return, mean length) and
-    /// the values of the observations after the last step.
-    fn collect(&mut self) -> Result<(usize, Option<f64>, Option<f64>, Vec<f64>), TrainError> {
+    /// Fills the buffer.
+    fn collect(&mut self) -> Result<Rollout, TrainError> {
         let actor = self.agent.actor.valid();
         let critic = self.agent.critic.valid();
         let (n, obs_dim) = (self.envs.num_envs(), self.envs.obs_dim());
@@ -360,7 +373,12 @@ impl Trainer {
         let obs_t = rows_to_tensor(&self.obs, obs_dim, &self.device);
         let last_values = to_f64s(critic.forward(obs_t));
         let mean = |s: f64| (count > 0).then(|| s / count as f64);
-        Ok((count, mean(ret_sum), mean(len_sum), last_values))
+        Ok(Rollout {
+            episodes: count,
+            episode_return: mean(ret_sum),
+            episode_length: mean(len_sum),
+            last_values,
+        })
     }
 
     /// Saves the actor, critic and normaliser into `dir` (see [`crate::run`] for the layout).

@@ -46,7 +46,7 @@ impl RunningMeanStd {
     pub fn update(&mut self, batch: &[f64]) {
         let dim = self.dim();
         assert!(
-            dim > 0 && batch.len() % dim == 0,
+            dim > 0 && batch.len().is_multiple_of(dim),
             "batch is not a whole number of rows"
         );
         let n = (batch.len() / dim) as f64;

@@ -102,7 +102,10 @@ impl Batch {
     ) -> Self {
         let len = advantages.len();
         assert!(
-            len > 0 && returns.len() == len && obs.len() % len == 0 && actions.len() % len == 0
+            len > 0
+                && returns.len() == len
+                && obs.len().is_multiple_of(len)
+                && actions.len().is_multiple_of(len)
         );
         let f32s = |v: &[f64]| v.iter().map(|x| *x as f32).collect::<Vec<_>>();
         Self {

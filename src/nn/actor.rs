@@ -61,6 +61,8 @@ impl ActorConfig {
 }
 
 /// The policy's distribution over actions for a batch of observations.
+// Short-lived values, made and consumed within one forward pass: boxing buys nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug)]
 pub enum PolicyOutput {
     /// Diagonal Gaussian: a mean per observation and one state-independent log-std.

@@ -114,8 +114,15 @@ impl GymEnv {
     /// pinned [`MUJOCO_VERSION`]. An id Gymnasium does not know gives [`EnvError::UnknownEnv`];
     /// a missing Python package [`EnvError::Python`]; an exception while making the env
     /// [`EnvError::Other`].
+    ///
+    /// Makes are serialised: `gymnasium.make` imports env modules lazily, and two threads
+    /// importing the same package for the first time can see it partially initialised (a
+    /// circular-import `ImportError`). The lock is taken before attaching to the interpreter,
+    /// so a thread never waits for it while holding the GIL.
     pub fn make(id: &str) -> Result<Self, EnvError> {
+        static MAKE: std::sync::Mutex<()> = std::sync::Mutex::new(());
         setup::ensure_python()?;
+        let _one_at_a_time = MAKE.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         with_python(|py| Self::make_attached(py, id))
     }
 
