@@ -2,7 +2,8 @@
 //! presets (`configs/`) with a fixed seed and must reach a return threshold.
 //!
 //! Thresholds: CartPole-v1's maximum is 500; Pendulum-v1's random policy scores about -1200
-//! to -1500 and a good one about -150 to -200.
+//! to -1500 and a good one about -150 to -200. Acrobot-v1 gives -500 when it never swings up;
+//! Gymnasium counts -100 as solved.
 
 use critic::envs::wrappers::ClipAction;
 use critic::{TrainConfig, Trainer};
@@ -64,4 +65,10 @@ fn ppo_swings_up_pendulum() {
         recent >= -400.0 && eval >= -400.0,
         "recent return {recent}, eval {eval}"
     );
+}
+
+#[test]
+fn ppo_swings_up_acrobot() {
+    let (recent, eval) = train("ppo", "Acrobot-v1");
+    assert!(recent >= -150.0 && eval >= -150.0, "recent return {recent}, eval {eval}");
 }
