@@ -151,7 +151,7 @@ fn main() -> Result<()> {
     let bar = ProgressBar::new(total);
     bar.set_style(
         ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} steps  {per_sec}  {msg}",
+            "{spinner} [{elapsed_precise}] {bar:30} {human_pos}/{human_len} steps  {msg}",
         )
         .expect("valid template"),
     );
@@ -171,7 +171,7 @@ fn main() -> Result<()> {
             .as_ref()
             .map_or(String::new(), |e| format!("  eval {:.1}", e.mean_return));
         bar.set_message(format!(
-            "return {ret}{eval}  sps {:.0}",
+            "{:.0} steps/s  return {ret}{eval}",
             stats.steps_per_second
         ));
     });
