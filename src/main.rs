@@ -47,6 +47,12 @@ struct Cli {
     /// `.venv` in this folder or above it).
     #[arg(long, value_name = "PATH")]
     python_venv: Option<PathBuf>,
+    /// Evaluate the policy saved in this run folder (deterministic episodes) and exit.
+    #[arg(long, value_name = "RUN_DIR")]
+    evaluate: Option<PathBuf>,
+    /// Episodes for --evaluate.
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    episodes: u64,
     /// Print the resolved config as TOML and exit.
     #[arg(long)]
     print_config: bool,
@@ -121,6 +127,9 @@ fn main() -> Result<()> {
             println!("{id}");
         }
         return Ok(());
+    }
+    if let Some(dir) = &cli.evaluate {
+        return evaluate_run(dir, &cli);
     }
     let config = resolve(&cli)?;
     if cli.print_config {
@@ -202,6 +211,30 @@ fn main() -> Result<()> {
             ""
         },
         summary.out_dir.display()
+    );
+    Ok(())
+}
+
+/// `--evaluate RUN_DIR`: loads the run's policy and reports deterministic episodes on its env.
+fn evaluate_run(dir: &std::path::Path, cli: &Cli) -> Result<()> {
+    let config = TrainConfig::load(&dir.join("config.toml"))
+        .with_context(|| format!("{} does not look like a run folder", dir.display()))?;
+    if !critic::envs::is_native(critic::envs::resolve_id(&config.env)) || cli.python_venv.is_some()
+    {
+        start_python(cli.python_venv.as_deref())?;
+    }
+    let policy = critic::Policy::load(dir, &config.device.device())?;
+    let mut env = critic::envs::wrappers::ClipAction::new(critic::envs::make(&config.env)?);
+    let seed = cli.seed.unwrap_or(config.seed.wrapping_add(2_000_003));
+    let stats = policy.evaluate(&mut env, cli.episodes as usize, seed, config.gamma)?;
+    println!(
+        "{} on {}: mean return {:.2}, mean length {:.1}, value error {:.2} over {} episodes (seeds {seed}..)",
+        config.algo.name(),
+        config.env,
+        stats.mean_return,
+        stats.mean_length,
+        stats.value_error,
+        cli.episodes
     );
     Ok(())
 }

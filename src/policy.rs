@@ -3,12 +3,13 @@
 use std::path::Path;
 
 use burn::tensor::{Device, Tensor};
-use critic_envs::{Action, ObsNormalizer, Space};
+use critic_envs::{Action, Env, ObsNormalizer, Space};
 use rand::Rng;
 use rand::SeedableRng;
 
 use crate::checkpoint::{self, ACTOR_FILE, CRITIC_FILE, NORMALIZER_FILE};
 use crate::config::TrainConfig;
+use crate::eval::{EvalStats, evaluate};
 use crate::nn::{Actor, Critic};
 use crate::tensor::rows_to_tensor;
 use crate::trainer::TrainError;
@@ -109,5 +110,26 @@ impl Policy {
     /// The critic's value of one raw observation.
     pub fn value(&self, obs: &[f64]) -> Result<f64, TrainError> {
         Ok(self.critic.forward(self.input(obs)?).into_scalar::<f32>() as f64)
+    }
+
+    /// Runs `episodes` deterministic episodes of `env` (episode `k` reset with `seed + k`), as
+    /// the trainer's evaluation does; `gamma` discounts the value-estimation error.
+    pub fn evaluate(
+        &self,
+        env: &mut dyn Env,
+        episodes: usize,
+        seed: u64,
+        gamma: f64,
+    ) -> Result<EvalStats, TrainError> {
+        evaluate(
+            env,
+            &self.actor,
+            &self.critic,
+            self.normalizer.as_ref(),
+            &self.device,
+            episodes,
+            seed,
+            gamma,
+        )
     }
 }

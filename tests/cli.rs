@@ -115,3 +115,32 @@ fn print_config_shows_the_preset_with_flags_applied() {
     );
     assert_eq!(config.env, "Walker2d");
 }
+
+#[test]
+fn evaluates_a_saved_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let out_s = out.to_str().unwrap();
+    let (ok, _, stderr) = critic(&[
+        "--algo",
+        "ppo",
+        "--env",
+        "CartPole-v1",
+        "--total-steps",
+        "2048",
+        "--out",
+        out_s,
+    ]);
+    assert!(ok, "{stderr}");
+    let (ok, stdout, stderr) = critic(&["--evaluate", out_s, "--episodes", "3"]);
+    assert!(ok, "{stderr}");
+    assert!(
+        stdout.contains("ppo on CartPole-v1: mean return") && stdout.contains("over 3 episodes"),
+        "{stdout}"
+    );
+    let (ok, _, stderr) = critic(&["--evaluate", dir.path().to_str().unwrap()]);
+    assert!(
+        !ok && stderr.contains("does not look like a run folder"),
+        "{stderr}"
+    );
+}

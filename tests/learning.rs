@@ -70,5 +70,8 @@ fn ppo_swings_up_pendulum() {
 #[test]
 fn ppo_swings_up_acrobot() {
     let (recent, eval) = train("ppo", "Acrobot-v1");
-    assert!(recent >= -150.0 && eval >= -150.0, "recent return {recent}, eval {eval}");
+    assert!(
+        recent >= -150.0 && eval >= -150.0,
+        "recent return {recent}, eval {eval}"
+    );
 }
