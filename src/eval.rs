@@ -39,25 +39,15 @@ pub fn evaluate(
         rows_to_tensor(&obs, obs.len(), device)
     };
     for k in 0..episodes {
-        let mut obs = to_tensor(env.reset(Some(seed.wrapping_add(k as u64)))?.obs);
+        let first = env.reset(Some(seed.wrapping_add(k as u64)))?.obs;
+        critic_envs::check_observation(env, 0, 0, &first)?;
+        let mut obs = to_tensor(first);
         let v0 = critic.forward(obs.clone()).into_scalar::<f32>() as f64;
         let (mut ret, mut disc, mut discount, mut len) = (0.0, 0.0, 1.0, 0usize);
         loop {
             let action = actor.forward(obs).mode().remove(0);
             let step = env.step(&action)?;
-            if !step.reward.is_finite() || step.obs.iter().any(|x| !x.is_finite()) {
-                return Err(critic_envs::EnvError::NonFinite {
-                    env: env.id().to_string(),
-                    index: 0,
-                    step: len as u64 + 1,
-                    what: if step.reward.is_finite() {
-                        "observation"
-                    } else {
-                        "reward"
-                    },
-                }
-                .into());
-            }
+            critic_envs::check_step(env, 0, len as u64 + 1, &step)?;
             ret += step.reward;
             disc += discount * step.reward;
             discount *= gamma;

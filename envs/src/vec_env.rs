@@ -1,6 +1,6 @@
 //! A vector of N envs stepped together, with autoreset in Rust.
 
-use crate::{Action, Env, EnvError, EpisodeStats, Space};
+use crate::{Action, Env, EnvError, EpisodeStats, Space, Step};
 
 /// Seeds for the `n` envs of a vector, derived from one run seed: env `i` gets `seed + i`,
 /// as Gymnasium's vector envs do.
@@ -116,7 +116,7 @@ impl VecEnv {
         let mut obs = Vec::with_capacity(self.envs.len() * self.obs_dim);
         for (index, (env, seed)) in self.envs.iter_mut().zip(seeds).enumerate() {
             let reset = env.reset(Some(seed))?;
-            check_obs(&**env, index, self.steps[index], &reset.obs, self.obs_dim)?;
+            check_observation(&**env, index, self.steps[index], &reset.obs)?;
             obs.extend_from_slice(&reset.obs);
         }
         self.started = true;
@@ -160,10 +160,7 @@ impl VecEnv {
             let step = env.step(action)?;
             self.steps[index] += 1;
             let at = self.steps[index];
-            check_obs(&**env, index, at, &step.obs, self.obs_dim)?;
-            if !step.reward.is_finite() {
-                return Err(non_finite(&**env, index, at, "reward"));
-            }
+            check_step(&**env, index, at, &step)?;
             out.rewards.push(step.reward);
             out.terminated.push(step.terminated);
             out.truncated.push(step.truncated);
@@ -171,7 +168,7 @@ impl VecEnv {
                 out.episodes[index] = step.info.episode;
                 out.final_obs[index] = Some(step.obs);
                 let reset = env.reset(None)?;
-                check_obs(&**env, index, at, &reset.obs, self.obs_dim)?;
+                check_observation(&**env, index, at, &reset.obs)?;
                 out.obs.extend_from_slice(&reset.obs);
             } else {
                 out.obs.extend_from_slice(&step.obs);
@@ -207,13 +204,15 @@ fn non_finite(env: &dyn Env, index: usize, step: u64, what: &'static str) -> Env
     }
 }
 
-fn check_obs(
+/// Checks an observation of `env` (env `index` of a vector, `step` steps into the run): it
+/// must have as many values as the observation space and all of them finite.
+pub fn check_observation(
     env: &dyn Env,
     index: usize,
     step: u64,
     obs: &[f64],
-    dim: usize,
 ) -> Result<(), EnvError> {
+    let dim = env.observation_space().flat_dim();
     if obs.len() != dim {
         return Err(EnvError::Other {
             env: env.id().to_string(),
@@ -222,6 +221,16 @@ fn check_obs(
     }
     if obs.iter().any(|x| !x.is_finite()) {
         return Err(non_finite(env, index, step, "observation"));
+    }
+    Ok(())
+}
+
+/// Checks what one step of `env` returned: a valid observation ([`check_observation`]) and a
+/// finite reward.
+pub fn check_step(env: &dyn Env, index: usize, step: u64, result: &Step) -> Result<(), EnvError> {
+    check_observation(env, index, step, &result.obs)?;
+    if !result.reward.is_finite() {
+        return Err(non_finite(env, index, step, "reward"));
     }
     Ok(())
 }
