@@ -4,6 +4,11 @@ use std::collections::BTreeMap;
 
 use crate::{EnvError, Space};
 
+/// A saved env state, as JSON (see [`Env::save_state`]). Exact: f64 values round-trip bit for
+/// bit (serde_json's `float_roundtrip`), and integers that JSON numbers cannot hold exactly
+/// (128-bit RNG positions) are stored as decimal strings.
+pub type EnvState = serde_json::Value;
+
 /// An action for one env.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Action {
@@ -94,6 +99,27 @@ pub trait Env: Send {
     fn uses_python(&self) -> bool {
         false
     }
+
+    /// The env's complete state, everything its next steps and resets depend on (dynamics state,
+    /// RNG position, episode phase, wrapper counters), or `Ok(None)` when this env cannot save
+    /// it.
+    ///
+    /// Wrappers save their own counters around their inner env's state, and return `Ok(None)`
+    /// when the inner env does.
+    fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
+        Ok(None)
+    }
+
+    /// Restores a state from [`Env::save_state`] of an env made the same way: afterwards the env
+    /// steps and resets (`reset(None)` included) exactly as the saved one would have. Errors
+    /// (never panics) on a state that does not fit this env.
+    fn load_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
+        let _ = state;
+        Err(EnvError::Other {
+            env: self.id().to_string(),
+            message: "this env cannot restore a saved state".into(),
+        })
+    }
 }
 
 impl<E: Env + ?Sized> Env for Box<E> {
@@ -117,5 +143,11 @@ impl<E: Env + ?Sized> Env for Box<E> {
     }
     fn uses_python(&self) -> bool {
         (**self).uses_python()
+    }
+    fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
+        (**self).save_state()
+    }
+    fn load_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
+        (**self).load_state(state)
     }
 }

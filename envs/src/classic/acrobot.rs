@@ -4,8 +4,10 @@ use std::f64::consts::PI;
 
 use rand::RngExt;
 
-use super::{Episode, check_state_len, discrete_action, to_f32_precision};
-use crate::{Action, BoxSpace, Env, EnvError, Info, Reset, Space, Step};
+use super::{
+    Episode, check_state_len, discrete_action, load_classic, save_classic, to_f32_precision,
+};
+use crate::{Action, BoxSpace, Env, EnvError, EnvState, Info, Reset, Space, Step};
 
 const DT: f64 = 0.2;
 const LINK_LENGTH_1: f64 = 1.0;
@@ -193,5 +195,16 @@ impl Env for Acrobot {
             truncated: false,
             info: Info::default(),
         })
+    }
+
+    fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
+        save_classic(self.id(), &self.state, None, &self.episode).map(Some)
+    }
+
+    fn load_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
+        let loaded = load_classic::<4>(self.id(), state, false)?;
+        self.state = loaded.state;
+        self.episode = loaded.episode;
+        Ok(())
     }
 }

@@ -2,8 +2,10 @@
 
 use rand::RngExt;
 
-use super::{Episode, check_state_len, discrete_action, to_f32_precision};
-use crate::{Action, BoxSpace, Env, EnvError, Info, Reset, Space, Step};
+use super::{
+    Episode, check_state_len, discrete_action, load_classic, save_classic, to_f32_precision,
+};
+use crate::{Action, BoxSpace, Env, EnvError, EnvState, Info, Reset, Space, Step};
 
 const GRAVITY: f64 = 9.8;
 const MASS_CART: f64 = 1.0;
@@ -141,5 +143,16 @@ impl Env for CartPole {
             truncated: false,
             info: Info::default(),
         })
+    }
+
+    fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
+        save_classic(self.id(), &self.state, None, &self.episode).map(Some)
+    }
+
+    fn load_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
+        let loaded = load_classic::<4>(self.id(), state, false)?;
+        self.state = loaded.state;
+        self.episode = loaded.episode;
+        Ok(())
     }
 }

@@ -42,6 +42,10 @@
 //! - **State access.** Each env has `state()` and `set_state()` with the layout of Gymnasium's
 //!   `env.unwrapped.state`, so that a test can start from a state recorded in Gymnasium, and
 //!   `observation()`, the observation of the current state.
+//! - **Saved states.** [`crate::Env::save_state`] gives the whole state as JSON: the env's id,
+//!   the state vector, the episode phase and the RNG (its seed in hex, its stream and its word
+//!   position as a decimal string), so that [`crate::Env::load_state`] on a new env continues
+//!   the same steps and the same `reset(None)` draws.
 
 mod acrobot;
 mod cartpole;
@@ -55,8 +59,9 @@ pub use pendulum::Pendulum;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
-use crate::{Action, EnvError};
+use crate::{Action, EnvError, EnvState};
 
 /// The seed of an env's RNG when its first reset has no seed.
 const DEFAULT_SEED: u64 = 0;
@@ -67,7 +72,8 @@ pub(crate) fn to_f32_precision(x: f64) -> f64 {
 }
 
 /// Where an env stands between resets.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub(crate) enum Phase {
     /// Never reset (nor given a state).
     Fresh,
@@ -128,6 +134,154 @@ impl Episode {
             reason,
         })
     }
+}
+
+/// A ChaCha8 RNG's position, exactly: seed (64 hex digits), stream, and word position (a `u128`,
+/// as a decimal string since JSON numbers cannot hold it).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RngState {
+    seed: String,
+    stream: u64,
+    word_pos: String,
+}
+
+impl RngState {
+    fn save(rng: &ChaCha8Rng) -> Self {
+        Self {
+            seed: rng.get_seed().iter().map(|b| format!("{b:02x}")).collect(),
+            stream: rng.get_stream(),
+            word_pos: rng.get_word_pos().to_string(),
+        }
+    }
+
+    fn load(&self) -> Result<ChaCha8Rng, String> {
+        let hex = self.seed.as_bytes();
+        if hex.len() != 64 || !hex.iter().all(u8::is_ascii_hexdigit) {
+            return Err(format!(
+                "rng.seed must be 64 hex digits, got {:?}",
+                self.seed
+            ));
+        }
+        let mut seed = [0u8; 32];
+        for (i, byte) in seed.iter_mut().enumerate() {
+            // Checked above: ASCII hex digits.
+            *byte = u8::from_str_radix(&self.seed[2 * i..2 * i + 2], 16)
+                .map_err(|e| format!("rng.seed: {e}"))?;
+        }
+        let word_pos: u128 = self.word_pos.parse().map_err(|e| {
+            format!(
+                "rng.word_pos must be a decimal integer string, got {:?} ({e})",
+                self.word_pos
+            )
+        })?;
+        let mut rng = ChaCha8Rng::from_seed(seed);
+        rng.set_stream(self.stream);
+        rng.set_word_pos(word_pos);
+        Ok(rng)
+    }
+}
+
+/// The saved state of a classic env, as [`crate::Env::save_state`] writes it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ClassicState {
+    env: String,
+    state: Vec<f64>,
+    /// MountainCarContinuous's "state is held as float32" flag; absent for the other envs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    state_is_f32: Option<bool>,
+    phase: Phase,
+    /// A [`RngState`], or null before the first reset; read separately for a clearer error.
+    rng: Option<serde_json::Value>,
+}
+
+/// What [`load_classic`] restores.
+pub(crate) struct LoadedState<const N: usize> {
+    pub(crate) state: [f64; N],
+    pub(crate) state_is_f32: Option<bool>,
+    pub(crate) episode: Episode,
+}
+
+/// The saved state of the classic env `id`: its state vector, the flag `state_is_f32` (only
+/// MountainCarContinuous has it) and its episode.
+pub(crate) fn save_classic(
+    id: &str,
+    state: &[f64],
+    state_is_f32: Option<bool>,
+    episode: &Episode,
+) -> Result<EnvState, EnvError> {
+    let saved = ClassicState {
+        env: id.to_string(),
+        state: state.to_vec(),
+        state_is_f32,
+        phase: episode.phase,
+        rng: episode
+            .rng
+            .as_ref()
+            .map(|rng| serde_json::to_value(RngState::save(rng)))
+            .transpose()
+            .map_err(|e| EnvError::Other {
+                env: id.to_string(),
+                message: format!("cannot save the RNG state: {e}"),
+            })?,
+    };
+    serde_json::to_value(saved).map_err(|e| EnvError::Other {
+        env: id.to_string(),
+        message: format!("cannot save the state: {e}"),
+    })
+}
+
+/// Reads a state from [`save_classic`] for the env `id`, whose state has `N` values and which
+/// has the `state_is_f32` flag if `has_f32_flag`.
+pub(crate) fn load_classic<const N: usize>(
+    id: &str,
+    value: &EnvState,
+    has_f32_flag: bool,
+) -> Result<LoadedState<N>, EnvError> {
+    let bad = |message: String| EnvError::Other {
+        env: id.to_string(),
+        message: format!("cannot load the saved state: {message}"),
+    };
+    let saved: ClassicState = serde_json::from_value(value.clone()).map_err(|e| {
+        bad(format!(
+            "{e} (expected {{\"env\", \"state\", \"phase\", \"rng\"}} as save_state writes)"
+        ))
+    })?;
+    if saved.env != id {
+        return Err(bad(format!("it is a state of `{}`", saved.env)));
+    }
+    let state: [f64; N] = saved.state.as_slice().try_into().map_err(|_| {
+        bad(format!(
+            "the state vector needs {N} values, got {}",
+            saved.state.len()
+        ))
+    })?;
+    if saved.state_is_f32.is_some() != has_f32_flag {
+        return Err(bad(if has_f32_flag {
+            "the field state_is_f32 is missing".into()
+        } else {
+            "this env has no field state_is_f32".into()
+        }));
+    }
+    let rng = saved
+        .rng
+        .map(|rng| {
+            let rng: RngState = serde_json::from_value(rng).map_err(|e| {
+                format!("rng: {e} (expected {{\"seed\", \"stream\", \"word_pos\"}})")
+            })?;
+            rng.load()
+        })
+        .transpose()
+        .map_err(bad)?;
+    Ok(LoadedState {
+        state,
+        state_is_f32: saved.state_is_f32,
+        episode: Episode {
+            rng,
+            phase: saved.phase,
+        },
+    })
 }
 
 fn invalid(id: &str, reason: String) -> EnvError {

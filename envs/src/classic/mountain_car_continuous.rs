@@ -2,8 +2,8 @@
 
 use rand::RngExt;
 
-use super::{Episode, box_action, check_state_len, to_f32_precision};
-use crate::{Action, BoxSpace, Env, EnvError, Info, Reset, Space, Step};
+use super::{Episode, box_action, check_state_len, load_classic, save_classic, to_f32_precision};
+use crate::{Action, BoxSpace, Env, EnvError, EnvState, Info, Reset, Space, Step};
 
 const MIN_ACTION: f64 = -1.0;
 const MAX_ACTION: f64 = 1.0;
@@ -144,5 +144,23 @@ impl Env for MountainCarContinuous {
             truncated: false,
             info: Info::default(),
         })
+    }
+
+    fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
+        save_classic(
+            self.id(),
+            &self.state,
+            Some(self.state_is_f32),
+            &self.episode,
+        )
+        .map(Some)
+    }
+
+    fn load_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
+        let loaded = load_classic::<2>(self.id(), state, true)?;
+        self.state = loaded.state;
+        self.state_is_f32 = loaded.state_is_f32.unwrap_or(false);
+        self.episode = loaded.episode;
+        Ok(())
     }
 }

@@ -4,8 +4,8 @@ use std::f64::consts::PI;
 
 use rand::RngExt;
 
-use super::{Episode, box_action, check_state_len, to_f32_precision};
-use crate::{Action, BoxSpace, Env, EnvError, Info, Reset, Space, Step};
+use super::{Episode, box_action, check_state_len, load_classic, save_classic, to_f32_precision};
+use crate::{Action, BoxSpace, Env, EnvError, EnvState, Info, Reset, Space, Step};
 
 const MAX_SPEED: f64 = 8.0;
 const MAX_TORQUE: f64 = 2.0;
@@ -123,5 +123,16 @@ impl Env for Pendulum {
             truncated: false,
             info: Info::default(),
         })
+    }
+
+    fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
+        save_classic(self.id(), &self.state, None, &self.episode).map(Some)
+    }
+
+    fn load_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
+        let loaded = load_classic::<2>(self.id(), state, false)?;
+        self.state = loaded.state;
+        self.episode = loaded.episode;
+        Ok(())
     }
 }

@@ -1,10 +1,11 @@
-use crate::{Action, BoxSpace, Env, EnvError, Reset, Space, Step};
+use crate::{Action, BoxSpace, Env, EnvError, EnvState, Reset, Space, Step};
 
 /// Clips a Box action into the action space's bounds before the env sees it, like Gymnasium's
 /// `ClipAction`. Discrete actions pass through unchanged.
 ///
 /// The learner keeps the raw (unclipped) sample for its log-probability; only the env sees
-/// the clipped one.
+/// the clipped one. [`crate::VecEnv`] clips Box actions itself; this wrapper is for single envs.
+/// It has no state of its own: saving and loading go to the inner env.
 pub struct ClipAction<E> {
     env: E,
     bounds: Option<BoxSpace>,
@@ -50,5 +51,11 @@ impl<E: Env> Env for ClipAction<E> {
     }
     fn uses_python(&self) -> bool {
         self.env.uses_python()
+    }
+    fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
+        self.env.save_state()
+    }
+    fn load_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
+        self.env.load_state(state)
     }
 }

@@ -1,9 +1,12 @@
-use crate::{Action, Env, EnvError, Reset, Space, Step};
+use super::{bad_state, count_field, field};
+use crate::{Action, Env, EnvError, EnvState, Reset, Space, Step};
 
 /// Truncates an episode after `max_episode_steps` steps, like Gymnasium's `TimeLimit`.
 ///
 /// A step that reaches the limit has `truncated = true`; if the env also terminated on that
 /// step, `terminated` stays true as well.
+///
+/// Its saved state is `{"elapsed": n, "env": inner state}`.
 pub struct TimeLimit<E> {
     env: E,
     max_episode_steps: usize,
@@ -65,5 +68,29 @@ impl<E: Env> Env for TimeLimit<E> {
     }
     fn uses_python(&self) -> bool {
         self.env.uses_python()
+    }
+    fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
+        Ok(self
+            .env
+            .save_state()?
+            .map(|inner| serde_json::json!({ "elapsed": self.elapsed, "env": inner })))
+    }
+    fn load_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
+        let id = self.env.id().to_string();
+        let elapsed = count_field(&id, "TimeLimit", state, "elapsed")?;
+        if elapsed > self.max_episode_steps {
+            return Err(bad_state(
+                &id,
+                "TimeLimit",
+                &format!(
+                    "elapsed = {elapsed} is past this env's limit of {} steps",
+                    self.max_episode_steps
+                ),
+            ));
+        }
+        self.env
+            .load_state(field(&id, "TimeLimit", state, "env")?)?;
+        self.elapsed = elapsed;
+        Ok(())
     }
 }
