@@ -24,14 +24,14 @@ mod vec_env;
 pub mod wrappers;
 
 pub use checker::check_env;
-pub use env::{Action, Env, EpisodeStats, Info, Reset, Step};
+pub use env::{Action, Env, EnvState, EpisodeStats, Info, Reset, Step};
 pub use error::EnvError;
 pub use normalize::{ObsNormalizer, RunningMeanStd};
 pub use registry::{
     EnvSpec, MUJOCO_SHORT_NAMES, NATIVE_ENVS, is_native, known_env_ids, make, make_vec, resolve_id,
 };
 pub use space::{BoxSpace, Space};
-pub use vec_env::{VecEnv, VecStep, check_observation, check_step, env_seeds};
+pub use vec_env::{VecEnv, VecEnvState, VecStep, check_observation, check_step, env_seeds};
 
 /// Writes `bytes` to `path` through a temporary file and a rename, so that a crash never leaves
 /// a half-written file where a good one was.

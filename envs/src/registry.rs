@@ -1,7 +1,7 @@
 //! Making envs by name, as Gymnasium's `make` does.
 
 use crate::classic::{Acrobot, CartPole, MountainCarContinuous, Pendulum};
-use crate::wrappers::{ClipAction, RecordEpisodeStatistics, TimeLimit};
+use crate::wrappers::TimeLimit;
 use crate::{Env, EnvError, VecEnv};
 
 /// A native env critic implements in Rust.
@@ -107,14 +107,10 @@ pub(crate) fn unknown_env(name: &str) -> EnvError {
     }
 }
 
-/// Makes a vector of `n` envs `name`, each with its time limit, its actions clipped to the
-/// action bounds and its episode statistics recorded, ready for training.
+/// Makes a vector of `n` envs `name`, each as [`make`] gives it (with its time limit), ready
+/// for training: the [`VecEnv`] itself clips actions to the action bounds and records episode
+/// statistics.
 pub fn make_vec(name: &str, n: usize) -> Result<VecEnv, EnvError> {
-    let envs = (0..n)
-        .map(|_| {
-            make(name)
-                .map(|e| Box::new(RecordEpisodeStatistics::new(ClipAction::new(e))) as Box<dyn Env>)
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+    let envs = (0..n).map(|_| make(name)).collect::<Result<Vec<_>, _>>()?;
     VecEnv::new(envs)
 }

@@ -1,6 +1,8 @@
 //! A vector of N envs stepped together, with autoreset in Rust.
 
-use crate::{Action, Env, EnvError, EpisodeStats, Space, Step};
+use serde::{Deserialize, Serialize};
+
+use crate::{Action, BoxSpace, Env, EnvError, EnvState, EpisodeStats, Space, Step};
 
 /// Seeds for the `n` envs of a vector, derived from one run seed: env `i` gets `seed + i`,
 /// as Gymnasium's vector envs do.
@@ -23,8 +25,42 @@ pub struct VecStep {
     pub truncated: Vec<bool>,
     /// The true next observation of each env whose episode ended on this step.
     pub final_obs: Vec<Option<Vec<f64>>>,
-    /// Return and length of each episode that ended on this step (when the envs record them).
+    /// Return and length (on raw rewards) of each episode that ended on this step: `Some` for
+    /// exactly the envs whose `terminated` or `truncated` is set. The vector counts them itself,
+    /// whatever wrappers its envs have.
     pub episodes: Vec<Option<EpisodeStats>>,
+}
+
+/// Everything a VecEnv's future depends on: per-env step counters, episode accumulators,
+/// started flag, and each env's `save_state` (None where the env cannot save it).
+///
+/// Made by [`VecEnv::save_state`], restored by [`VecEnv::load_state`]; serialisable with serde
+/// (as JSON, exactly: see [`EnvState`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VecEnvState {
+    /// Each env's id.
+    pub ids: Vec<String>,
+    /// Env steps each env has taken since the run started.
+    pub steps: Vec<u64>,
+    /// Each env's return so far in its current episode, on raw rewards.
+    pub episode_returns: Vec<f64>,
+    /// Each env's steps so far in its current episode.
+    pub episode_lengths: Vec<usize>,
+    /// Whether the vector had been reset.
+    pub started: bool,
+    /// Each env's [`Env::save_state`], `None` where the env cannot save its state.
+    pub envs: Vec<Option<EnvState>>,
+}
+
+impl VecEnvState {
+    /// Indices of the envs whose state was not saved (they will start fresh episodes on restore).
+    pub fn unsaved_envs(&self) -> Vec<usize> {
+        self.envs
+            .iter()
+            .enumerate()
+            .filter_map(|(i, e)| e.is_none().then_some(i))
+            .collect()
+    }
 }
 
 /// N envs with the same spaces, stepped in lockstep.
@@ -32,10 +68,21 @@ pub struct VecStep {
 /// An env whose episode ends is reset at once (without a seed, so its RNG continues): the step
 /// reports `terminated`/`truncated` and the final observation, and the next observation is the
 /// reset one. Every observation and reward is checked to be finite.
+///
+/// The vector itself clips Box actions into the action space's bounds before the envs see them
+/// (as Gymnasium's `ClipAction`), and counts each episode's return and length on raw rewards
+/// (as Gymnasium's `RecordEpisodeStatistics`, reported in [`VecStep::episodes`]), so the envs
+/// need neither wrapper. [`VecEnv::save_state`] and [`VecEnv::load_state`] save and restore the
+/// whole vector, so that a run can resume exactly.
 pub struct VecEnv {
     envs: Vec<Box<dyn Env>>,
     obs_dim: usize,
+    /// The action bounds, for a Box action space.
+    bounds: Option<BoxSpace>,
     steps: Vec<u64>,
+    /// Return and length of each env's current episode so far.
+    episode_returns: Vec<f64>,
+    episode_lengths: Vec<usize>,
     started: bool,
     /// Some env calls into Python: step the vector under one attachment to the interpreter.
     python: bool,
@@ -74,7 +121,10 @@ impl VecEnv {
         Ok(Self {
             envs,
             obs_dim,
+            bounds: act_space.as_box().cloned(),
             steps: vec![0; n],
+            episode_returns: vec![0.0; n],
+            episode_lengths: vec![0; n],
             started: false,
             python,
         })
@@ -119,11 +169,16 @@ impl VecEnv {
             check_observation(&**env, index, self.steps[index], &reset.obs)?;
             obs.extend_from_slice(&reset.obs);
         }
+        self.episode_returns.fill(0.0);
+        self.episode_lengths.fill(0);
         self.started = true;
         Ok(obs)
     }
 
     /// Steps env `i` with `actions[i]`, resetting those whose episode ends.
+    ///
+    /// Box actions are clipped into the action space's bounds first; one with the wrong number
+    /// of values is an [`EnvError::InvalidAction`].
     ///
     /// When the envs call into Python (Gymnasium envs), the whole vector steps under one
     /// attachment to the interpreter.
@@ -157,15 +212,36 @@ impl VecEnv {
             episodes: vec![None; n],
         };
         for (index, (env, action)) in self.envs.iter_mut().zip(actions).enumerate() {
-            let step = env.step(action)?;
+            let step = match (action, &self.bounds) {
+                (Action::Box(a), Some(bounds)) => {
+                    if a.len() != bounds.flat_dim() {
+                        return Err(EnvError::InvalidAction {
+                            env: env.id().to_string(),
+                            reason: format!(
+                                "env {index} of the vector: expected a Box action of {} values, \
+                                 got {}",
+                                bounds.flat_dim(),
+                                a.len()
+                            ),
+                        });
+                    }
+                    env.step(&Action::Box(bounds.clip(a)))?
+                }
+                _ => env.step(action)?,
+            };
             self.steps[index] += 1;
             let at = self.steps[index];
             check_step(&**env, index, at, &step)?;
+            self.episode_returns[index] += step.reward;
+            self.episode_lengths[index] += 1;
             out.rewards.push(step.reward);
             out.terminated.push(step.terminated);
             out.truncated.push(step.truncated);
             if step.done() {
-                out.episodes[index] = step.info.episode;
+                out.episodes[index] = Some(EpisodeStats {
+                    episode_return: std::mem::take(&mut self.episode_returns[index]),
+                    length: std::mem::take(&mut self.episode_lengths[index]),
+                });
                 out.final_obs[index] = Some(step.obs);
                 let reset = env.reset(None)?;
                 check_observation(&**env, index, at, &reset.obs)?;
@@ -175,6 +251,94 @@ impl VecEnv {
             }
         }
         Ok(out)
+    }
+}
+
+impl VecEnv {
+    /// Everything the vector's future depends on: see [`VecEnvState`]. An env that cannot save
+    /// its state ([`Env::save_state`] gives `None`) is listed in
+    /// [`VecEnvState::unsaved_envs`].
+    pub fn save_state(&self) -> Result<VecEnvState, EnvError> {
+        with_python_attached(self.python, || {
+            let envs = self
+                .envs
+                .iter()
+                .map(|env| env.save_state())
+                .collect::<Result<Vec<_>, _>>()?;
+            Ok(VecEnvState {
+                ids: self.envs.iter().map(|e| e.id().to_string()).collect(),
+                steps: self.steps.clone(),
+                episode_returns: self.episode_returns.clone(),
+                episode_lengths: self.episode_lengths.clone(),
+                started: self.started,
+                envs,
+            })
+        })
+    }
+
+    /// Restores `state` (from a VecEnv made the same way: same number of envs, same ids). Envs
+    /// whose state was not saved are reset with seed `fresh_seed + i` and their episode
+    /// accumulators zeroed; returns, for each of those, `(i, first observation)` so the caller
+    /// can replace that env's row of its current observations.
+    ///
+    /// A state for another number of envs or other ids, or one that an env rejects, is an
+    /// error. The counts and ids are checked before any env is touched; if an env rejects its
+    /// state, the envs before it have already loaded theirs, so reset the vector (or load a
+    /// good state) before stepping it.
+    pub fn load_state(
+        &mut self,
+        state: &VecEnvState,
+        fresh_seed: u64,
+    ) -> Result<Vec<(usize, Vec<f64>)>, EnvError> {
+        let n = self.envs.len();
+        let mismatch = |message: String| EnvError::Other {
+            env: self.id().to_string(),
+            message: format!("cannot load the saved vector state: {message}"),
+        };
+        for (what, len) in [
+            ("ids", state.ids.len()),
+            ("step counters", state.steps.len()),
+            ("episode returns", state.episode_returns.len()),
+            ("episode lengths", state.episode_lengths.len()),
+            ("env states", state.envs.len()),
+        ] {
+            if len != n {
+                return Err(mismatch(format!(
+                    "it has {len} {what}, this vector has {n} envs"
+                )));
+            }
+        }
+        for (i, (env, id)) in self.envs.iter().zip(&state.ids).enumerate() {
+            if env.id() != id {
+                return Err(mismatch(format!(
+                    "env {i} was `{id}` when saved, here it is `{}`",
+                    env.id()
+                )));
+            }
+        }
+        with_python_attached(self.python, || {
+            let mut fresh = Vec::new();
+            for (i, saved) in state.envs.iter().enumerate() {
+                let env = &mut self.envs[i];
+                match saved {
+                    Some(saved) => {
+                        env.load_state(saved)?;
+                        self.episode_returns[i] = state.episode_returns[i];
+                        self.episode_lengths[i] = state.episode_lengths[i];
+                    }
+                    None => {
+                        let reset = env.reset(Some(fresh_seed.wrapping_add(i as u64)))?;
+                        check_observation(&**env, i, state.steps[i], &reset.obs)?;
+                        self.episode_returns[i] = 0.0;
+                        self.episode_lengths[i] = 0;
+                        fresh.push((i, reset.obs));
+                    }
+                }
+                self.steps[i] = state.steps[i];
+            }
+            self.started = state.started;
+            Ok(fresh)
+        })
     }
 }
 
