@@ -28,11 +28,17 @@
 //! step that terminated returns [`EnvError::NeedsReset`] (Gymnasium would step on); stepping on
 //! after a truncation is allowed.
 //!
+//! Saved states: [`Env::save_state`] saves a MuJoCo env's whole state (MuJoCo's integration
+//! state, the kinematics its next step reads, `np_random`, the `TimeLimit` count), so that
+//! [`Env::load_state`] on a new `GymEnv::make` of the same id continues bit for bit. Other
+//! Gymnasium envs give `Ok(None)`.
+//!
 //! Threads: any thread may use the envs. Python code of your own on a thread that also runs
 //! these envs should go through [`with_python`] rather than `Python::attach` (see there why).
 
 mod convert;
 mod setup;
+mod state;
 
 use std::cell::Cell;
 use std::fmt;
@@ -45,7 +51,7 @@ pub use setup::{
     python_info, python_setup,
 };
 
-use crate::{Action, Env, EnvError, Reset, Space, Step};
+use crate::{Action, Env, EnvError, EnvState, Reset, Space, Step};
 use convert::{FloatDtype, action_to_py, describe_py_err, other, read_f64s, read_info};
 
 /// [`Python::attach`], keeping this thread's Python thread state alive afterwards.
@@ -357,5 +363,17 @@ impl Env for GymEnv {
 
     fn uses_python(&self) -> bool {
         true
+    }
+
+    /// For a MuJoCo env, its whole state; `Ok(None)` for other Gymnasium envs. See the module
+    /// `state` for what is saved.
+    fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
+        state::save(self)
+    }
+
+    /// Restores a state saved by a MuJoCo env of the same id (resetting this env first if it
+    /// was never reset, as Gymnasium's `OrderEnforcing` needs).
+    fn load_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
+        state::load(self, state)
     }
 }
