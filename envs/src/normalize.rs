@@ -116,7 +116,33 @@ impl ObsNormalizer {
     }
 
     /// Writes the normaliser as JSON.
+    ///
+    /// JSON has no infinities or NaNs, so every value must be finite: an infinite `clip` (no
+    /// clipping) cannot be saved, and gives an [`EnvError::Io`] rather than a file that
+    /// [`ObsNormalizer::load`] could not read.
     pub fn save(&self, path: &Path) -> Result<(), EnvError> {
+        let non_finite = if !self.clip.is_finite() {
+            Some("obs_clip")
+        } else if !self.epsilon.is_finite() {
+            Some("epsilon")
+        } else if !self.stats.count.is_finite()
+            || !self
+                .stats
+                .mean
+                .iter()
+                .chain(&self.stats.var)
+                .all(|v| v.is_finite())
+        {
+            Some("the running statistics")
+        } else {
+            None
+        };
+        if let Some(what) = non_finite {
+            return Err(EnvError::Io(format!(
+                "cannot write {}: {what} must be finite to be saved (JSON has no infinity or NaN)",
+                path.display()
+            )));
+        }
         let text = serde_json::to_string_pretty(self).expect("normaliser serialises");
         crate::write_atomically(path, text.as_bytes())
             .map_err(|e| EnvError::Io(format!("cannot write {}: {e}", path.display())))
@@ -134,12 +160,17 @@ impl ObsNormalizer {
         })?;
         let ok = n.stats.mean.len() == n.stats.var.len()
             && n.stats.count > 0.0
+            && n.stats.count.is_finite()
+            && n.clip.is_finite()
+            && n.clip > 0.0
+            && n.epsilon.is_finite()
+            && n.epsilon >= 0.0
             && n.stats.var.iter().all(|v| v.is_finite() && *v >= 0.0)
             && n.stats.mean.iter().all(|v| v.is_finite());
         if !ok {
             return Err(EnvError::Io(format!(
                 "{} holds inconsistent normaliser statistics (lengths differ, or a negative or \
-                 non-finite value)",
+                 non-finite value, or a clip that is not positive)",
                 path.display()
             )));
         }
@@ -149,6 +180,8 @@ impl ObsNormalizer {
 
 #[cfg(test)]
 mod tests {
+    use proptest::prelude::*;
+
     use super::*;
 
     #[test]
@@ -176,6 +209,94 @@ mod tests {
                 rms.var[j]
             );
         }
+    }
+
+    /// The statistics of `rows` (of `dim` values) merged with the prior (mean 0, variance 1,
+    /// count 1e-4) as one more weighted sample, by two passes over all the rows.
+    fn two_pass_with_prior(rows: &[f64], dim: usize) -> (Vec<f64>, Vec<f64>) {
+        let n = (rows.len() / dim) as f64;
+        let prior = 1e-4;
+        let total = n + prior;
+        (0..dim)
+            .map(|j| {
+                let col = || rows.iter().skip(j).step_by(dim);
+                let mean = col().sum::<f64>() / n;
+                let var = col().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+                // Merge with the prior: mean 0, variance 1, weight 1e-4.
+                let merged_mean = mean * n / total;
+                let merged_var = (prior + var * n + mean * mean * prior * n / total) / total;
+                (merged_mean, merged_var)
+            })
+            .unzip()
+    }
+
+    proptest! {
+        /// Updating batch by batch, over any split of the rows into batches, gives the mean
+        /// and variance of all the rows (with the prior).
+        #[test]
+        fn any_split_into_batches_matches_two_pass_statistics(
+            (dim, rows, cuts) in (1usize..4).prop_flat_map(|dim| (
+                Just(dim),
+                proptest::collection::vec(-1e3f64..1e3, dim..dim * 60),
+                proptest::collection::vec(0usize..60, 0..6),
+            ))
+        ) {
+            let rows = &rows[..rows.len() / dim * dim];
+            let n_rows = rows.len() / dim;
+            let mut cuts: Vec<usize> = cuts.into_iter().map(|c| c % (n_rows + 1)).collect();
+            cuts.push(0);
+            cuts.push(n_rows);
+            cuts.sort_unstable();
+            let mut rms = RunningMeanStd::new(dim);
+            for w in cuts.windows(2) {
+                rms.update(&rows[w[0] * dim..w[1] * dim]);
+            }
+            prop_assert!((rms.count - (n_rows as f64 + 1e-4)).abs() < 1e-9);
+            let (mean, var) = two_pass_with_prior(rows, dim);
+            let scale = rows.iter().fold(1.0f64, |m, x| m.max(x.abs()));
+            for j in 0..dim {
+                prop_assert!(
+                    (rms.mean[j] - mean[j]).abs() <= 1e-10 * scale,
+                    "mean {}: {} vs {}", j, rms.mean[j], mean[j]
+                );
+                prop_assert!(
+                    (rms.var[j] - var[j]).abs() <= 1e-9 * scale * scale,
+                    "var {}: {} vs {}", j, rms.var[j], var[j]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn non_finite_values_cannot_be_saved_and_finite_ones_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("obs_norm.json");
+        let mut n = ObsNormalizer::new(2);
+        n.update_and_normalize(&mut [1.0, 2.0, 3.0, 5.0]);
+        n.save(&path).unwrap();
+        assert_eq!(ObsNormalizer::load(&path).unwrap(), n);
+
+        let mut unclipped = n.clone();
+        unclipped.clip = f64::INFINITY;
+        let err = unclipped.save(&dir.path().join("inf.json")).unwrap_err();
+        assert!(
+            matches!(&err, EnvError::Io(m) if m.contains("obs_clip must be finite to be saved")),
+            "{err}"
+        );
+        assert!(!dir.path().join("inf.json").exists());
+        let mut nan = n.clone();
+        nan.stats.var[1] = f64::NAN;
+        assert!(nan.save(&dir.path().join("nan.json")).is_err());
+
+        // A file with a null clip (as an older build wrote an infinite one) does not load.
+        let text = std::fs::read_to_string(&path).unwrap();
+        let mut value: serde_json::Value = serde_json::from_str(&text).unwrap();
+        value["clip"] = serde_json::Value::Null;
+        std::fs::write(&path, value.to_string()).unwrap();
+        assert!(ObsNormalizer::load(&path).is_err());
+        value["clip"] = serde_json::json!(-1.0);
+        std::fs::write(&path, value.to_string()).unwrap();
+        assert!(ObsNormalizer::load(&path).is_err());
     }
 
     #[test]
