@@ -106,15 +106,16 @@ fn vec_env_clips_actions_and_records_episodes_itself() {
         if t < 10 {
             assert_eq!(sa.episodes, vec![None, None]);
         } else {
-            for i in 0..2 {
-                assert_eq!(
-                    sa.episodes[i],
+            let expected: Vec<_> = total
+                .iter()
+                .map(|&episode_return| {
                     Some(EpisodeStats {
-                        episode_return: total[i],
-                        length: 10
+                        episode_return,
+                        length: 10,
                     })
-                );
-            }
+                })
+                .collect();
+            assert_eq!(sa.episodes, expected);
         }
     }
     // Wrong-length actions are still errors.
