@@ -63,7 +63,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             let loss = agent.value_loss(batch.obs.clone(), batch.returns.clone());
             let mut grads = loss.backward();
-            agent.step_critic(&mut grads)
+            agent.step_critic(&mut grads, String::new).unwrap()
         })
     });
     group.bench_function("value_steps_50", |b| {
@@ -71,13 +71,13 @@ fn bench(c: &mut Criterion) {
             for _ in 0..50 {
                 let loss = agent.value_loss(batch.obs.clone(), batch.returns.clone());
                 let mut grads = loss.backward();
-                agent.step_critic(&mut grads);
+                agent.step_critic(&mut grads, String::new).unwrap();
             }
         })
     });
     let vpg = Vpg { value_steps: 50 };
     group.bench_function("update_k50", |b| {
-        b.iter(|| vpg.update(&mut agent, &batch, &mut rng))
+        b.iter(|| vpg.update(&mut agent, &batch, &mut rng).unwrap())
     });
     group.finish();
 }

@@ -195,18 +195,18 @@ impl RolloutBuffer {
 }
 
 /// Explained variance `1 - Var(y - y_hat) / Var(y)`: 1 is perfect, 0 no better than a constant,
-/// negative worse. NaN when `y` is constant.
-pub fn explained_variance(y_hat: &[f64], y: &[f64]) -> f64 {
+/// negative worse. `None` when `y` is constant (a batch of one, say): it is not defined.
+pub fn explained_variance(y_hat: &[f64], y: &[f64]) -> Option<f64> {
     let var = |x: &mut dyn Iterator<Item = f64>| {
         let v: Vec<f64> = x.collect();
         let mean = v.iter().sum::<f64>() / v.len() as f64;
         v.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / v.len() as f64
     };
     let var_y = var(&mut y.iter().copied());
-    if var_y == 0.0 {
-        return f64::NAN;
+    if !(var_y > 0.0 && var_y.is_finite()) {
+        return None;
     }
-    1.0 - var(&mut y.iter().zip(y_hat).map(|(a, b)| a - b)) / var_y
+    Some(1.0 - var(&mut y.iter().zip(y_hat).map(|(a, b)| a - b)) / var_y)
 }
 
 #[cfg(test)]
@@ -322,7 +322,8 @@ mod tests {
     #[test]
     fn explained_variance_is_one_for_perfect_and_zero_for_the_mean() {
         let y = [1.0, 2.0, 3.0];
-        assert!((explained_variance(&y, &y) - 1.0).abs() < 1e-12);
-        assert!(explained_variance(&[2.0, 2.0, 2.0], &y).abs() < 1e-12);
+        assert!((explained_variance(&y, &y).unwrap() - 1.0).abs() < 1e-12);
+        assert!(explained_variance(&[2.0, 2.0, 2.0], &y).unwrap().abs() < 1e-12);
+        assert_eq!(explained_variance(&[2.0], &[5.0]), None);
     }
 }

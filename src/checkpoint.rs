@@ -1,29 +1,60 @@
-//! Saving and loading what a run produces: actor, critic, normaliser statistics and spaces.
+//! Checkpoints: every piece of state a run's next iteration depends on, in one folder, and the
+//! crash-safe way a run folder switches from one checkpoint to the next.
 //!
-//! Files in a run folder (each written to a temporary name and renamed, so a crash mid-save
-//! leaves the previous checkpoint intact):
-//! - `actor.bpk`, `critic.bpk`: Burn module files (burnpack);
-//! - `normalizer.json`: the observation statistics (absent when normalisation is off);
+//! A checkpoint folder is self-contained ([`Policy::load`](crate::Policy::load) and
+//! [`Trainer::restore`](crate::Trainer::restore) need nothing else):
+//! - `config.toml`: the run's resolved config;
 //! - `spaces.json`: the observation and action spaces the networks were built for;
-//! - `config.toml`: the resolved config (written by [`crate::run`]).
+//! - `actor.bpk`, `critic.bpk`: the networks (Burn module files, burnpack);
+//! - `actor_adam.bpk`, `critic_adam.bpk`: the two Adam states (moments and step counts);
+//! - `normalizer.json`: the observation normaliser's running statistics;
+//! - `trainer.json`: iteration and env-step counters, the action and minibatch RNG positions,
+//!   the current (normalised) observations, the recent-return window, the last finite losses;
+//! - `envs.json`: the vector env's state: per-env step counters and episode accumulators, and
+//!   each env's own state (physics, RNG, time-limit counter) where the env can save it.
+//!
+//! In a run folder, checkpoints live in `checkpoints/NNNNNNNN/` (the iteration, zero-padded),
+//! and `checkpoints/latest` names the current one. A new checkpoint is written into a
+//! temporary folder, every file and the folder are fsynced, the folder is renamed to its final
+//! name, and only then is `latest` replaced (write, fsync, rename, fsync the folder). A crash
+//! at any instant therefore leaves `latest` naming a complete checkpoint, the previous one or
+//! the new one; older checkpoints are removed after the switch.
 
+use std::fs::File;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use burn::module::Module;
-use critic_envs::{ObsNormalizer, Space};
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::optim::OptimizerRecord;
+use burn::tensor::Tensor;
+use critic_envs::Space;
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::nn::{Actor, Critic};
-use crate::trainer::TrainError;
+use crate::error::TrainError;
 
-/// File names inside a run folder.
+/// The config's file, in a run folder and in each checkpoint.
+pub const CONFIG_FILE: &str = "config.toml";
+/// The actor's file.
 pub const ACTOR_FILE: &str = "actor.bpk";
 /// The critic's file.
 pub const CRITIC_FILE: &str = "critic.bpk";
+/// The actor's Adam state.
+pub const ACTOR_ADAM_FILE: &str = "actor_adam.bpk";
+/// The critic's Adam state.
+pub const CRITIC_ADAM_FILE: &str = "critic_adam.bpk";
 /// The normaliser's file.
 pub const NORMALIZER_FILE: &str = "normalizer.json";
 /// The spaces' file.
 pub const SPACES_FILE: &str = "spaces.json";
+/// The trainer's counters, RNGs and rollout state.
+pub const TRAINER_FILE: &str = "trainer.json";
+/// The vector env's state.
+pub const ENVS_FILE: &str = "envs.json";
+/// The folder of a run folder that holds its checkpoints.
+pub const CHECKPOINTS_DIR: &str = "checkpoints";
+/// The file in [`CHECKPOINTS_DIR`] that names the current checkpoint.
+pub const LATEST_FILE: &str = "latest";
 
 /// The spaces a policy was trained on.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -34,53 +65,205 @@ pub struct Spaces {
     pub action: Space,
 }
 
-fn tmp(path: &Path) -> PathBuf {
-    let mut s = path.as_os_str().to_owned();
-    s.push(".tmp");
-    PathBuf::from(s)
+/// The position of a ChaCha RNG: its seed, stream and word position, which restore it exactly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RngState {
+    /// The 32-byte seed, hex.
+    pub seed: String,
+    /// The stream.
+    pub stream: u64,
+    /// The word position (a u128, in decimal).
+    pub word_pos: String,
 }
 
-fn io(what: &str, path: &Path, e: impl std::fmt::Display) -> TrainError {
+impl RngState {
+    /// The position of `rng`.
+    pub fn of(rng: &ChaCha8Rng) -> Self {
+        Self {
+            seed: rng.get_seed().iter().map(|b| format!("{b:02x}")).collect(),
+            stream: rng.get_stream(),
+            word_pos: rng.get_word_pos().to_string(),
+        }
+    }
+
+    /// The RNG at this position.
+    pub fn restore(&self) -> Result<ChaCha8Rng, String> {
+        use rand::SeedableRng;
+        let bytes: Vec<u8> = (0..self.seed.len())
+            .step_by(2)
+            .map(|i| {
+                self.seed
+                    .get(i..i + 2)
+                    .and_then(|h| u8::from_str_radix(h, 16).ok())
+            })
+            .collect::<Option<_>>()
+            .ok_or("an RNG seed is not hex")?;
+        let seed: [u8; 32] = bytes
+            .try_into()
+            .map_err(|_| "an RNG seed does not have 32 bytes")?;
+        let word_pos: u128 = self
+            .word_pos
+            .parse()
+            .map_err(|_| "an RNG word position is not a number")?;
+        let mut rng = ChaCha8Rng::from_seed(seed);
+        rng.set_stream(self.stream);
+        rng.set_word_pos(word_pos);
+        Ok(rng)
+    }
+}
+
+pub(crate) fn io(what: &str, path: &Path, e: impl std::fmt::Display) -> TrainError {
     TrainError::Io(format!("cannot {what} {}: {e}", path.display()))
 }
 
-fn save_module<M: Module>(module: M, path: &Path) -> Result<(), TrainError> {
-    let t = tmp(path);
-    module
-        .save_file(&t)
-        .map_err(|e| io("write", &t, format!("{e:?}")))?;
-    std::fs::rename(&t, path).map_err(|e| io("write", path, e))
+/// Flushes a file's data to disk.
+pub(crate) fn fsync_file(path: &Path) -> Result<(), TrainError> {
+    File::open(path)
+        .and_then(|f| f.sync_all())
+        .map_err(|e| io("sync", path, e))
 }
 
-/// Writes actor, critic and (when `with_normalizer`) the normaliser into `dir`.
-pub fn save(
-    dir: &Path,
-    actor: &Actor,
-    critic: &Critic,
-    normalizer: &ObsNormalizer,
-    with_normalizer: bool,
-) -> Result<(), TrainError> {
-    std::fs::create_dir_all(dir).map_err(|e| io("create", dir, e))?;
-    save_module(actor.clone(), &dir.join(ACTOR_FILE))?;
-    save_module(critic.clone(), &dir.join(CRITIC_FILE))?;
-    if with_normalizer {
-        normalizer.save(&dir.join(NORMALIZER_FILE))?;
+/// Flushes a folder's entries (creations, renames) to disk.
+pub(crate) fn fsync_dir(dir: &Path) -> Result<(), TrainError> {
+    File::open(dir)
+        .and_then(|f| f.sync_all())
+        .map_err(|e| io("sync", dir, e))
+}
+
+/// Writes `bytes` to `path` durably and atomically: a temporary file in the same folder,
+/// fsync, rename, fsync of the folder. A crash leaves the old file or the new one.
+pub fn write_durably(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .map_or("file".into(), |n| n.to_string_lossy());
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let result = (|| {
+        let mut f = File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(io("write", path, e));
     }
-    Ok(())
+    fsync_dir(dir)
 }
 
-/// Writes `spaces.json`.
+/// Writes a new file in a checkpoint folder being built (fsynced; the folder is renamed into
+/// place later, so no rename is needed here).
+pub(crate) fn write_new(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
+    (|| {
+        let mut f = File::create_new(path)?;
+        f.write_all(bytes)?;
+        f.sync_all()
+    })()
+    .map_err(|e| io("write", path, e))
+}
+
+/// Serialises `value` as pretty JSON into a new file.
+pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), TrainError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| io("serialise", path, e))?;
+    write_new(path, text.as_bytes())
+}
+
+/// Reads JSON written by [`write_json`].
+pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, TrainError> {
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::NotFound {
+            TrainError::Io(format!("checkpoint file {} does not exist", path.display()))
+        } else {
+            io("read", path, e)
+        }
+    })?;
+    serde_json::from_str(&text).map_err(|e| {
+        TrainError::Io(format!(
+            "{} is not a valid checkpoint file (truncated or corrupt): {e}",
+            path.display()
+        ))
+    })
+}
+
+/// Whether every parameter of `module` is finite.
+pub fn all_finite<M: Module>(module: &M) -> bool {
+    struct Check(bool);
+    impl ModuleVisitor for Check {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            if self.0 {
+                self.0 = crate::tensor::to_f32s(param.val())
+                    .iter()
+                    .all(|x| x.is_finite());
+            }
+        }
+    }
+    let mut check = Check(true);
+    module.visit(&mut check);
+    check.0
+}
+
+/// Saves `module` into a new file at `path`, refusing non-finite parameters.
+pub(crate) fn save_module<M: Module>(
+    module: &M,
+    name: &str,
+    path: &Path,
+) -> Result<(), TrainError> {
+    if !all_finite(module) {
+        return Err(TrainError::Io(format!(
+            "the {name} has non-finite parameters; not writing {}",
+            path.display()
+        )));
+    }
+    module
+        .clone()
+        .save_file(path)
+        .map_err(|e| io("write", path, format!("{e:?}")))?;
+    fsync_file(path)
+}
+
+/// Writes an optimizer state into a new file at `path`, its tensors sorted by name.
+///
+/// Burn writes a record's tensors in the iteration order of a `HashMap`, which changes from
+/// process to process; sorting makes two identical states give identical files.
+pub(crate) fn save_optimizer(record: OptimizerRecord, path: &Path) -> Result<(), TrainError> {
+    let fail = |e: String| io("write", path, e);
+    let bytes = record.into_bytes().map_err(|e| fail(format!("{e:?}")))?;
+    let reader = burn_pack::Reader::from_bytes(bytes).map_err(|e| fail(format!("{e:?}")))?;
+    let scalars = reader.scalars().clone();
+    let metadata = reader.metadata().clone();
+    let mut tensors = reader
+        .into_tensors()
+        .map_err(|e| fail(format!("{e:?}")))?
+        .into_iter()
+        .map(|t| t.into_parts())
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| fail(format!("{e:?}")))?;
+    tensors.sort_by(|a, b| a.0.cmp(&b.0));
+    let tensors = tensors
+        .into_iter()
+        .map(|(name, dtype, shape, id, bytes)| {
+            burn_pack::Tensor::new(name, dtype, shape, id, bytes)
+        })
+        .collect();
+    let mut writer = burn_pack::Writer::new(tensors);
+    for (key, value) in &scalars {
+        writer = writer.with_scalar(key, *value);
+    }
+    for (key, value) in &metadata {
+        writer = writer.with_metadata(key, value);
+    }
+    let bytes = writer.into_bytes().map_err(|e| fail(format!("{e:?}")))?;
+    write_new(path, &bytes)
+}
+
+/// Writes `spaces.json` into a new checkpoint folder.
 pub fn save_spaces(dir: &Path, spaces: &Spaces) -> Result<(), TrainError> {
-    let path = dir.join(SPACES_FILE);
-    let text = serde_json::to_string_pretty(spaces).expect("spaces serialise");
-    critic_envs::write_atomically(&path, text.as_bytes()).map_err(|e| io("write", &path, e))
+    write_json(&dir.join(SPACES_FILE), spaces)
 }
 
-/// Reads `spaces.json`.
+/// Reads `spaces.json` of a checkpoint folder.
 pub fn load_spaces(dir: &Path) -> Result<Spaces, TrainError> {
-    let path = dir.join(SPACES_FILE);
-    let text = std::fs::read_to_string(&path).map_err(|e| io("read", &path, e))?;
-    serde_json::from_str(&text).map_err(|e| io("parse", &path, e))
+    read_json(&dir.join(SPACES_FILE))
 }
 
 /// Loads weights from `path` into `module`, which must have the same architecture.
@@ -93,8 +276,108 @@ pub fn load_module<M: Module>(module: M, path: &Path) -> Result<M, TrainError> {
     }
     module.try_load_file(path).map_err(|e| {
         TrainError::Io(format!(
-            "{} is not a valid checkpoint for this network (corrupt, truncated, or saved from another architecture): {e:?}",
+            "{} is not a valid checkpoint for this network (corrupt, truncated, or saved from \
+             another architecture): {e:?}",
             path.display()
         ))
     })
+}
+
+/// The checkpoint folder `dir` names: the latest checkpoint when `dir` is a run folder (with
+/// `checkpoints/latest`), else `dir` itself when it holds a checkpoint's files.
+pub fn resolve(dir: &Path) -> Result<PathBuf, TrainError> {
+    if let Some(latest) = latest(dir)? {
+        return Ok(latest);
+    }
+    if dir.join(ACTOR_FILE).is_file() || dir.join(TRAINER_FILE).is_file() {
+        return Ok(dir.to_path_buf());
+    }
+    if dir.join(CONFIG_FILE).is_file() {
+        return Err(TrainError::Io(format!(
+            "{} holds a run but no checkpoint yet (it was stopped before its first one)",
+            dir.display()
+        )));
+    }
+    Err(TrainError::Io(format!(
+        "{} is not a run folder or a checkpoint (no {CONFIG_FILE}, no {CHECKPOINTS_DIR}/)",
+        dir.display()
+    )))
+}
+
+/// The current checkpoint of the run folder `run_dir`, if it has one.
+pub fn latest(run_dir: &Path) -> Result<Option<PathBuf>, TrainError> {
+    let pointer = run_dir.join(CHECKPOINTS_DIR).join(LATEST_FILE);
+    let name = match std::fs::read_to_string(&pointer) {
+        Ok(name) => name.trim().to_string(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(io("read", &pointer, e)),
+    };
+    let valid = !name.is_empty() && name.bytes().all(|b| b.is_ascii_digit());
+    let dir = run_dir.join(CHECKPOINTS_DIR).join(&name);
+    if !valid || !dir.is_dir() {
+        return Err(TrainError::Io(format!(
+            "{} names checkpoint `{name}`, which is not in {}; the run folder was changed by hand",
+            pointer.display(),
+            run_dir.join(CHECKPOINTS_DIR).display()
+        )));
+    }
+    Ok(Some(dir))
+}
+
+/// The iteration a checkpoint folder of a run folder stands for (its name).
+pub fn iteration_of(checkpoint: &Path) -> Option<u64> {
+    checkpoint.file_name()?.to_str()?.parse().ok()
+}
+
+/// Writes a checkpoint for `iteration` into the run folder `run_dir` with `write` (which fills
+/// the empty folder it is given), then makes it the current one, crash-safely (see the module
+/// docs), and removes older checkpoints. On any error, the current checkpoint stays as it was.
+pub fn commit(
+    run_dir: &Path,
+    iteration: u64,
+    write: impl FnOnce(&Path) -> Result<(), TrainError>,
+) -> Result<PathBuf, TrainError> {
+    let root = run_dir.join(CHECKPOINTS_DIR);
+    std::fs::create_dir_all(&root).map_err(|e| io("create", &root, e))?;
+    let name = format!("{iteration:08}");
+    let staging = root.join(format!(".{name}.partial-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&staging);
+    std::fs::create_dir(&staging).map_err(|e| io("create", &staging, e))?;
+    let result = write(&staging).and_then(|()| {
+        crate::fault::point("checkpoint-written");
+        fsync_dir(&staging)?;
+        let target = root.join(&name);
+        if target.exists() {
+            // A checkpoint of the same iteration from an earlier, interrupted attempt (or the
+            // current one, rewritten on a stop): replace it only if it is not `latest`.
+            if latest(run_dir)?.as_deref() == Some(target.as_path()) {
+                return Ok(target);
+            }
+            std::fs::remove_dir_all(&target).map_err(|e| io("replace", &target, e))?;
+        }
+        std::fs::rename(&staging, &target).map_err(|e| io("rename", &staging, e))?;
+        fsync_dir(&root)?;
+        crate::fault::point("checkpoint-renamed");
+        write_durably(&root.join(LATEST_FILE), format!("{name}\n").as_bytes())?;
+        Ok(target)
+    });
+    let _ = std::fs::remove_dir_all(&staging);
+    let target = result?;
+    remove_stale(run_dir, &target);
+    Ok(target)
+}
+
+/// Removes every checkpoint folder of `run_dir` but `keep` (older checkpoints and leftovers of
+/// interrupted writes). Best effort: a leftover costs disk space, never correctness.
+pub fn remove_stale(run_dir: &Path, keep: &Path) {
+    let root = run_dir.join(CHECKPOINTS_DIR);
+    let Ok(entries) = std::fs::read_dir(&root) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.is_dir() && path != keep {
+            let _ = std::fs::remove_dir_all(&path);
+        }
+    }
 }

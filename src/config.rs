@@ -14,6 +14,18 @@ use crate::algo::{Algo, Ppo, Vpg};
 use crate::device::Backend;
 use crate::nn::{ActorConfig, CriticConfig};
 
+/// The most parallel envs a run may have.
+pub const MAX_NUM_ENVS: usize = 1024;
+/// The largest batch (`num_envs * num_steps`) a run may have.
+pub const MAX_BATCH_SIZE: usize = 1 << 22;
+/// The most kernel threads a run may ask for.
+pub const MAX_CPU_THREADS: usize = 256;
+/// Evaluation episodes of an env without a time limit are cut after this many steps, unless
+/// `eval_max_episode_steps` says otherwise.
+pub const DEFAULT_EVAL_MAX_EPISODE_STEPS: usize = 10_000;
+/// Actor's `log_std_init` must lie in this range (a standard deviation of about 5e-5 to 7.4).
+pub const LOG_STD_INIT_RANGE: std::ops::RangeInclusive<f64> = -10.0..=2.0;
+
 /// Everything that defines a training run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -54,13 +66,18 @@ pub struct TrainConfig {
     pub eval_every: u64,
     /// Deterministic episodes per evaluation.
     pub eval_episodes: usize,
+    /// An evaluation episode is cut after this many steps (0: the env's time limit, or
+    /// 10,000 steps when it has none), so that a policy that never ends an episode cannot
+    /// hang the run.
+    pub eval_max_episode_steps: usize,
     /// Save a checkpoint after every this many env steps (0: only at the end).
     pub checkpoint_every: u64,
     /// Backend to compute on.
     pub device: Backend,
-    /// Threads for the CPU backend's kernels. One is fastest for the paper's `[64, 64]`
-    /// networks at batch 2048: thread hand-offs cost more than they save
-    /// (`cargo bench --bench vpg_update`). Larger networks may gain from more.
+    /// Threads for the CPU backend's kernels (0: one per core; at most
+    /// [`MAX_CPU_THREADS`]). One is fastest for the paper's `[64, 64]` networks at batch 2048:
+    /// thread hand-offs cost more than they save (`cargo bench --bench vpg_update`). Larger
+    /// networks may gain from more.
     pub cpu_threads: usize,
 }
 
@@ -85,6 +102,7 @@ impl Default for TrainConfig {
             critic: CriticConfig::default(),
             eval_every: 20_000,
             eval_episodes: 5,
+            eval_max_episode_steps: 0,
             checkpoint_every: 100_000,
             device: Backend::Flex,
             cpu_threads: 1,
@@ -159,6 +177,22 @@ impl TrainConfig {
         self.num_envs * self.num_steps
     }
 
+    /// Kernel threads to start: `cpu_threads`, or one per core when it is 0.
+    pub fn kernel_threads(&self) -> usize {
+        match self.cpu_threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            n => n,
+        }
+    }
+
+    /// The step cap of an evaluation episode on an env with time limit `time_limit`.
+    pub fn eval_step_cap(&self, time_limit: Option<usize>) -> usize {
+        match self.eval_max_episode_steps {
+            0 => time_limit.unwrap_or(DEFAULT_EVAL_MAX_EPISODE_STEPS),
+            n => n,
+        }
+    }
+
     /// Iterations the run takes: `total_steps` rounded up to whole batches.
     pub fn iterations(&self) -> u64 {
         self.total_steps.div_ceil(self.batch_size() as u64)
@@ -175,6 +209,39 @@ impl TrainConfig {
                 "num_envs and num_steps must be at least 1 (got {} and {}; the paper uses 16 and 128)",
                 self.num_envs, self.num_steps
             ));
+        }
+        if self.num_envs > MAX_NUM_ENVS {
+            return bad(format!(
+                "num_envs must be at most {MAX_NUM_ENVS} (got {}; the paper uses 16)",
+                self.num_envs
+            ));
+        }
+        if self.num_envs.saturating_mul(self.num_steps) > MAX_BATCH_SIZE {
+            return bad(format!(
+                "the batch num_envs * num_steps must be at most {MAX_BATCH_SIZE} (got {} * {}; \
+                 the paper uses 16 * 128 = 2048)",
+                self.num_envs, self.num_steps
+            ));
+        }
+        if self.cpu_threads > MAX_CPU_THREADS {
+            return bad(format!(
+                "cpu_threads must be at most {MAX_CPU_THREADS} (got {}; 0 means one per core, \
+                 1 is fastest for the paper's networks)",
+                self.cpu_threads
+            ));
+        }
+        for (name, v) in [
+            ("seed", self.seed),
+            ("total_steps", self.total_steps),
+            ("eval_every", self.eval_every),
+            ("checkpoint_every", self.checkpoint_every),
+        ] {
+            if v > i64::MAX as u64 {
+                return bad(format!(
+                    "{name} must be at most {} (TOML integers are 64-bit signed; got {v})",
+                    i64::MAX
+                ));
+            }
         }
         if self.total_steps == 0 {
             return bad("total_steps must be at least 1".into());
@@ -203,14 +270,23 @@ impl TrainConfig {
                 self.max_grad_norm
             ));
         }
-        if self.obs_clip.is_nan() || self.obs_clip <= 0.0 {
-            return bad(format!("obs_clip must be positive (got {})", self.obs_clip));
+        if !(self.obs_clip > 0.0 && self.obs_clip.is_finite()) {
+            return bad(format!(
+                "obs_clip must be a finite positive number (got {}; the paper uses 10, and a \
+                 large value such as 1e6 clips nothing in practice)",
+                self.obs_clip
+            ));
         }
         if self.actor.hidden.contains(&0) || self.critic.hidden.contains(&0) {
             return bad("hidden layer widths must be at least 1".into());
         }
-        if !self.actor.log_std_init.is_finite() {
-            return bad("actor.log_std_init must be finite".into());
+        if !LOG_STD_INIT_RANGE.contains(&self.actor.log_std_init) {
+            return bad(format!(
+                "actor.log_std_init must lie in [{}, {}] (got {}; the paper uses -0.5)",
+                LOG_STD_INIT_RANGE.start(),
+                LOG_STD_INIT_RANGE.end(),
+                self.actor.log_std_init
+            ));
         }
         if self.eval_every > 0 && self.eval_episodes == 0 {
             return bad(
@@ -222,6 +298,48 @@ impl TrainConfig {
             .validate(self.batch_size())
             .map_err(ConfigError::Invalid)
     }
+}
+
+/// The first key (as a dotted TOML path, `algo.value_steps`) whose value differs between `a`
+/// and `b`, leaving out the top-level keys in `ignore`; `None` when they agree.
+pub fn first_difference(a: &TrainConfig, b: &TrainConfig, ignore: &[&str]) -> Option<String> {
+    fn walk(a: &toml::Value, b: &toml::Value, path: &str, ignore: &[&str]) -> Option<String> {
+        match (a, b) {
+            (toml::Value::Table(x), toml::Value::Table(y)) => {
+                let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+                keys.into_iter().find_map(|k| {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    if ignore.contains(&p.as_str()) {
+                        return None;
+                    }
+                    match (x.get(k), y.get(k)) {
+                        (Some(u), Some(v)) => walk(u, v, &p, ignore),
+                        _ => Some(p),
+                    }
+                })
+            }
+            _ if a == b => None,
+            _ => Some(path.to_string()),
+        }
+    }
+    let value = |c: &TrainConfig| toml::Value::try_from(c).expect("config serialises to TOML");
+    walk(&value(a), &value(b), "", ignore)
+}
+
+/// The value of the dotted `key` of `config` (from [`first_difference`]), as TOML text.
+pub fn value_of(config: &TrainConfig, key: &str) -> String {
+    let mut v = toml::Value::try_from(config).expect("config serialises to TOML");
+    for part in key.split('.') {
+        v = match v.get(part) {
+            Some(x) => x.clone(),
+            None => return "(absent)".into(),
+        };
+    }
+    v.to_string()
 }
 
 /// The default settings of the algorithm called `name`.
@@ -277,6 +395,173 @@ mod tests {
         .unwrap();
         assert_eq!(partial.algo, Algo::Vpg(Vpg { value_steps: 3 }));
         assert_eq!(partial.num_envs, 16);
+    }
+
+    #[test]
+    fn differences_name_the_key() {
+        let a = TrainConfig::default();
+        let b = TrainConfig {
+            algo: Algo::Vpg(Vpg { value_steps: 10 }),
+            total_steps: 5,
+            ..Default::default()
+        };
+        assert_eq!(
+            first_difference(&a, &b, &[]).as_deref(),
+            Some("algo.value_steps")
+        );
+        assert_eq!(
+            first_difference(&a, &b, &["total_steps"]).as_deref(),
+            Some("algo.value_steps")
+        );
+        assert_eq!(value_of(&b, "algo.value_steps"), "10");
+        let c = TrainConfig {
+            total_steps: 5,
+            ..Default::default()
+        };
+        assert_eq!(first_difference(&a, &c, &["total_steps"]), None);
+        assert_eq!(
+            first_difference(&a, &c, &[]).as_deref(),
+            Some("total_steps")
+        );
+    }
+
+    #[test]
+    fn partial_network_tables_take_the_defaults() {
+        let c = TrainConfig::from_toml("[actor]\nhidden = [32]\n[critic]\n", "t").unwrap();
+        assert_eq!(c.actor.hidden, vec![32]);
+        assert_eq!(c.actor.log_std_init, -0.5);
+        assert_eq!(c.critic.hidden, vec![64, 64]);
+    }
+
+    #[test]
+    fn values_that_would_break_a_run_are_refused() {
+        let cases: Vec<(TrainConfig, &str)> = vec![
+            (
+                TrainConfig {
+                    actor: ActorConfig {
+                        log_std_init: 100.0,
+                        ..Default::default()
+                    },
+                    ..Default::default()
+                },
+                "log_std_init must lie in",
+            ),
+            (
+                TrainConfig {
+                    obs_clip: f64::INFINITY,
+                    ..Default::default()
+                },
+                "obs_clip must be a finite",
+            ),
+            (
+                TrainConfig {
+                    cpu_threads: 100_000,
+                    ..Default::default()
+                },
+                "cpu_threads must be at most",
+            ),
+            (
+                TrainConfig {
+                    num_envs: 100_000,
+                    ..Default::default()
+                },
+                "num_envs must be at most",
+            ),
+            (
+                TrainConfig {
+                    num_envs: 1024,
+                    num_steps: 1 << 20,
+                    ..Default::default()
+                },
+                "batch num_envs * num_steps",
+            ),
+            (
+                TrainConfig {
+                    seed: u64::MAX,
+                    ..Default::default()
+                },
+                "seed must be at most",
+            ),
+        ];
+        for (c, want) in cases {
+            let err = c.validate().unwrap_err().to_string();
+            assert!(err.contains(want), "{err}");
+        }
+        let auto = TrainConfig {
+            cpu_threads: 0,
+            ..Default::default()
+        };
+        auto.validate().unwrap();
+        assert!(auto.kernel_threads() >= 1);
+        assert_eq!(TrainConfig::default().eval_step_cap(None), 10_000);
+        assert_eq!(TrainConfig::default().eval_step_cap(Some(1000)), 1000);
+    }
+
+    mod round_trip {
+        use proptest::prelude::*;
+
+        use super::*;
+
+        fn algo() -> impl Strategy<Value = Algo> {
+            prop_oneof![
+                (1usize..500).prop_map(|k| Algo::Vpg(Vpg { value_steps: k })),
+                (1usize..20, 1usize..32, 0.01f64..0.99).prop_map(|(e, m, c)| Algo::Ppo(Ppo {
+                    epochs: e,
+                    minibatch_size: m,
+                    clip_epsilon: c
+                })),
+            ]
+        }
+
+        proptest! {
+            /// Any valid config survives `to_toml` and `from_toml` unchanged, floats bit for bit.
+            #[test]
+            fn any_valid_config_round_trips_through_toml(
+                seed in 0u64..=i64::MAX as u64,
+                total_steps in 1u64..=i64::MAX as u64,
+                num_envs in 1usize..=64,
+                num_steps in 32usize..=512,
+                gamma in 1e-6f64..=1.0,
+                gae_lambda in 0.0f64..=1.0,
+                lrs in (1e-9f64..1.0, 1e-9f64..1.0, 1e-12f64..1e-3),
+                max_grad_norm in 1e-6f64..1e6,
+                obs_clip in 1e-3f64..1e9,
+                normalize_observations: bool,
+                algo in algo(),
+                hidden in proptest::collection::vec(1usize..300, 0..4),
+                log_std_init in -10.0f64..=2.0,
+                every in (0u64..1u64 << 40, 1usize..20, 0usize..100_000, 0u64..1u64 << 40),
+                cpu_threads in 0usize..=MAX_CPU_THREADS,
+            ) {
+                let c = TrainConfig {
+                    env: "CartPole-v1".into(),
+                    seed,
+                    total_steps,
+                    num_envs,
+                    num_steps,
+                    gamma,
+                    gae_lambda,
+                    policy_lr: lrs.0,
+                    value_lr: lrs.1,
+                    adam_epsilon: lrs.2,
+                    max_grad_norm,
+                    normalize_observations,
+                    obs_clip,
+                    algo,
+                    actor: ActorConfig { hidden: hidden.clone(), log_std_init },
+                    critic: CriticConfig { hidden },
+                    eval_every: every.0,
+                    eval_episodes: every.1,
+                    eval_max_episode_steps: every.2,
+                    checkpoint_every: every.3,
+                    device: Backend::Flex,
+                    cpu_threads,
+                };
+                prop_assume!(c.validate().is_ok());
+                let back = TrainConfig::from_toml(&c.to_toml(), "round trip").unwrap();
+                prop_assert_eq!(back, c);
+            }
+        }
     }
 
     #[test]

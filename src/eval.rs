@@ -1,11 +1,11 @@
 //! Deterministic evaluation and the paper's value-estimation error.
 
 use burn::tensor::Device;
-use critic_envs::{Env, ObsNormalizer};
+use critic_envs::{Action, Env, ObsNormalizer, Space};
 
+use crate::error::TrainError;
 use crate::nn::{Actor, Critic};
 use crate::tensor::rows_to_tensor;
-use crate::trainer::TrainError;
 
 /// Results of evaluation episodes run with the deterministic policy (the mean action).
 #[derive(Clone, Debug, PartialEq)]
@@ -18,19 +18,36 @@ pub struct EvalStats {
     pub value_error: f64,
 }
 
-/// Runs `episodes` episodes of `env` with the deterministic policy, episode `k` reset with
-/// `seed + k`, observations normalised by the (frozen) `normalizer`.
-#[allow(clippy::too_many_arguments)]
+/// How to evaluate: episode `k` is reset with `seed + k`; an episode is cut after
+/// `max_steps` steps (counted as ended there), so a policy that never ends one cannot hang.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EvalSettings {
+    /// Episodes to run.
+    pub episodes: usize,
+    /// Seed of the first episode's reset.
+    pub seed: u64,
+    /// Discount of the value-estimation error.
+    pub gamma: f64,
+    /// The most steps of one episode.
+    pub max_steps: usize,
+}
+
+/// Runs episodes of `env` with the deterministic policy, observations normalised by the
+/// (frozen) `normalizer`.
 pub fn evaluate(
     env: &mut dyn Env,
     actor: &Actor,
     critic: &Critic,
     normalizer: Option<&ObsNormalizer>,
     device: &Device,
-    episodes: usize,
-    seed: u64,
-    gamma: f64,
+    settings: EvalSettings,
 ) -> Result<EvalStats, TrainError> {
+    let EvalSettings {
+        episodes,
+        seed,
+        gamma,
+        max_steps,
+    } = settings;
     let (mut ret_sum, mut len_sum, mut err_sum) = (0.0, 0.0, 0.0);
     let to_tensor = |mut obs: Vec<f64>| {
         if let Some(n) = normalizer {
@@ -45,14 +62,18 @@ pub fn evaluate(
         let v0 = critic.forward(obs.clone()).into_scalar::<f32>() as f64;
         let (mut ret, mut disc, mut discount, mut len) = (0.0, 0.0, 1.0, 0usize);
         loop {
-            let action = actor.forward(obs).mode().remove(0);
+            // The env sees the mean clipped to its bounds, as in training.
+            let action = match (actor.forward(obs).mode().remove(0), env.action_space()) {
+                (Action::Box(a), Space::Box(b)) => Action::Box(b.clip(&a)),
+                (a, _) => a,
+            };
             let step = env.step(&action)?;
             critic_envs::check_step(env, 0, len as u64 + 1, &step)?;
             ret += step.reward;
             disc += discount * step.reward;
             discount *= gamma;
             len += 1;
-            if step.done() {
+            if step.done() || len >= max_steps {
                 break;
             }
             obs = to_tensor(step.obs);

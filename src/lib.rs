@@ -33,7 +33,10 @@ pub mod buffer;
 pub mod checkpoint;
 pub mod config;
 pub mod device;
+pub mod error;
 pub mod eval;
+#[doc(hidden)]
+pub mod fault;
 pub mod logger;
 pub mod nn;
 pub mod plot;
@@ -48,6 +51,7 @@ pub use critic_envs as envs;
 
 pub use algo::{Algo, Ppo, Vpg};
 pub use config::{ConfigError, TrainConfig};
+pub use error::TrainError;
 pub use policy::{ActMode, Policy};
-pub use run::{RunSummary, run};
-pub use trainer::{IterationStats, TrainError, Trainer};
+pub use run::{RunSummary, resume, run};
+pub use trainer::{IterationStats, RestoreReport, Trainer};

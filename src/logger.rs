@@ -9,7 +9,8 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
-use crate::trainer::{IterationStats, TrainError};
+use crate::error::TrainError;
+use crate::trainer::IterationStats;
 
 /// The CSV header, in column order.
 pub const COLUMNS: [&str; 23] = [
@@ -52,14 +53,25 @@ pub struct CsvLogger {
     path: std::path::PathBuf,
 }
 
+/// A measured value, or an empty field. Non-finite values are never written (a run stops
+/// before a non-finite loss is logged; a ratio that overflowed is "not measured").
 fn opt(v: Option<f64>) -> String {
-    v.map(|x| x.to_string()).unwrap_or_default()
+    v.filter(|x| x.is_finite())
+        .map(|x| x.to_string())
+        .unwrap_or_default()
+}
+
+fn num(v: f64) -> String {
+    opt(Some(v))
 }
 
 impl CsvLogger {
-    /// Creates `path` and writes the header.
+    /// Creates `path`, which must not exist, and writes the header.
     pub fn create(path: &Path) -> Result<Self, TrainError> {
-        let file = File::create(path)
+        let file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(path)
             .map_err(|e| TrainError::Io(format!("cannot create {}: {e}", path.display())))?;
         let mut logger = Self {
             out: BufWriter::new(file),
@@ -67,6 +79,62 @@ impl CsvLogger {
         };
         logger.line(&COLUMNS.join(","))?;
         Ok(logger)
+    }
+
+    /// Opens an existing `progress.csv` to continue a run from the checkpoint of `iteration`:
+    /// rows after that iteration, and a last row cut short (a crash or a full disk mid-write),
+    /// are dropped, so that the file agrees with the checkpoint. Returns the logger and the
+    /// number of rows kept.
+    pub fn resume(path: &Path, iteration: u64) -> Result<(Self, u64), TrainError> {
+        let text = std::fs::read_to_string(path).unwrap_or_default();
+        let header = COLUMNS.join(",");
+        let mut kept = vec![header.clone()];
+        let mut lines = text.split_inclusive('\n');
+        match lines.next() {
+            None => {}
+            Some(first) if first.trim_end() == header => {}
+            Some(first) => {
+                return Err(TrainError::Io(format!(
+                    "{} has the header `{}`, not critic's columns; it was not written by this \
+                     version of critic",
+                    path.display(),
+                    first.trim_end()
+                )));
+            }
+        }
+        for line in lines {
+            let Some(row) = line.strip_suffix('\n') else {
+                break; // cut short
+            };
+            let fields = row.split(',').count();
+            match row.split(',').next().and_then(|f| f.parse::<u64>().ok()) {
+                Some(i) if i <= iteration && fields == COLUMNS.len() => kept.push(row.to_string()),
+                _ => break,
+            }
+        }
+        let rows = kept.len() as u64 - 1;
+        let mut body = kept.join("\n");
+        body.push('\n');
+        crate::checkpoint::write_durably(path, body.as_bytes())?;
+        let file = std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(|e| TrainError::Io(format!("cannot open {}: {e}", path.display())))?;
+        Ok((
+            Self {
+                out: BufWriter::new(file),
+                path: path.to_path_buf(),
+            },
+            rows,
+        ))
+    }
+
+    /// Flushes the rows written so far to disk (before a checkpoint claims them).
+    pub fn sync(&mut self) -> Result<(), TrainError> {
+        self.out
+            .flush()
+            .and_then(|_| self.out.get_ref().sync_all())
+            .map_err(|e| TrainError::Io(format!("cannot write {}: {e}", self.path.display())))
     }
 
     fn line(&mut self, line: &str) -> Result<(), TrainError> {
@@ -85,17 +153,17 @@ impl CsvLogger {
             s.episodes.to_string(),
             opt(s.episode_return),
             opt(s.episode_length),
-            u.policy_loss.to_string(),
-            u.value_loss_before.to_string(),
-            u.value_loss_after.to_string(),
-            s.explained_variance.to_string(),
-            u.entropy.to_string(),
-            u.approx_kl.to_string(),
-            u.ratio_max.to_string(),
-            u.ratio_min.to_string(),
+            num(u.policy_loss),
+            num(u.value_loss_before),
+            num(u.value_loss_after),
+            opt(s.explained_variance),
+            num(u.entropy),
+            num(u.approx_kl),
+            num(u.ratio_max),
+            num(u.ratio_min),
             opt(u.clip_fraction),
-            u.policy_grad_norm.to_string(),
-            u.value_grad_norm.to_string(),
+            num(u.policy_grad_norm),
+            num(u.value_grad_norm),
             opt(e.map(|e| e.mean_return)),
             opt(e.map(|e| e.mean_length)),
             opt(e.map(|e| e.value_error)),
@@ -107,4 +175,28 @@ impl CsvLogger {
         debug_assert_eq!(fields.len(), COLUMNS.len());
         self.line(&fields.join(","))
     }
+}
+
+/// The values of one column of a `progress.csv`, as `(env_steps, value)` for the rows where the
+/// column is measured.
+pub fn read_column(path: &Path, column: &str) -> Result<Vec<(f64, f64)>, TrainError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", path.display())))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let find = |name: &str| {
+        header
+            .iter()
+            .position(|c| *c == name)
+            .ok_or_else(|| TrainError::Io(format!("{} has no column `{name}`", path.display())))
+    };
+    let (x, y) = (find("env_steps")?, find(column)?);
+    Ok(lines
+        .filter_map(|line| {
+            let fields: Vec<&str> = line.split(',').collect();
+            let x = fields.get(x)?.parse().ok()?;
+            let y = fields.get(y)?.parse().ok()?;
+            Some((x, y))
+        })
+        .collect())
 }

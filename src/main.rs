@@ -6,10 +6,10 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, ValueEnum};
+use critic::TrainConfig;
 use critic::algo::{Algo, Vpg};
 use critic::device::Backend;
-use critic::run::fresh_run_dir;
-use critic::{TrainConfig, run};
+use critic::run::create_fresh_run_dir;
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// Train vanilla policy gradient with K value steps (VPG-K) or PPO.
@@ -37,9 +37,13 @@ struct Cli {
     /// A TOML config file (unknown keys are errors; missing keys take the defaults).
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Run folder (must not hold a run). Default: runs/ALGO-ENV-seedSEED.
-    #[arg(long)]
+    /// Run folder (must not hold a run). Default: runs/ALGO-ENV-seedSEED (vpg50-Walker2d-v5-seed1).
+    #[arg(long, conflicts_with = "resume")]
     out: Option<PathBuf>,
+    /// Continue the run in this folder from its latest checkpoint (with --total-steps larger
+    /// than the run's, extend it). Other flags must agree with the run's config.toml.
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["evaluate", "print_config"])]
+    resume: Option<PathBuf>,
     /// Backend to compute on.
     #[arg(long, value_parser = Backend::NAMES)]
     device: Option<String>,
@@ -76,22 +80,42 @@ impl AlgoName {
     }
 }
 
-/// The config the flags ask for: a file or a preset, then the flags on top.
+/// The config the flags ask for: a file, the run's own config (with --resume) or a preset,
+/// then the flags on top.
 fn resolve(cli: &Cli) -> Result<TrainConfig> {
-    let mut config = match &cli.config {
-        Some(path) => TrainConfig::load(path)?,
-        None => {
+    let mut config = match (&cli.config, &cli.resume) {
+        (Some(path), _) => TrainConfig::load(path)?,
+        (None, Some(dir)) => {
+            let path = dir.join(critic::checkpoint::CONFIG_FILE);
+            if !path.is_file() {
+                bail!(
+                    "{} is not a run folder (it has no config.toml); --resume takes a folder a run was trained into",
+                    dir.display()
+                );
+            }
+            TrainConfig::load(&path)?
+        }
+        (None, None) => {
             let algo = cli.algo.map_or("vpg", AlgoName::as_str);
             let env = cli.env.as_deref().unwrap_or("Pendulum-v1");
             TrainConfig::preset(algo, env)?
         }
     };
-    if let Some(env) = &cli.env {
+    if let Some(env) = &cli.env
+        && critic::envs::resolve_id(env) != critic::envs::resolve_id(&config.env)
+    {
         config.env = env.clone();
     }
     if let Some(algo) = cli.algo
         && algo.as_str() != config.algo.name()
     {
+        if cli.resume.is_some() {
+            bail!(
+                "cannot resume: `algo.name` differs (the run has \"{}\", --algo asks for \"{}\"); config.toml is the run's identity, so start a new run (another --out) to change it",
+                config.algo.name(),
+                algo.as_str()
+            );
+        }
         config.algo = critic::config::default_algo(algo.as_str())?;
     }
     if let Some(k) = cli.value_steps {
@@ -136,25 +160,24 @@ fn main() -> Result<()> {
         print!("{}", config.to_toml());
         return Ok(());
     }
-    let env_id = critic::envs::resolve_id(&config.env);
-    if !critic::envs::is_native(env_id) || cli.python_venv.is_some() {
-        start_python(cli.python_venv.as_deref())?;
-    }
-    let out = cli
-        .out
-        .clone()
-        .unwrap_or_else(|| fresh_run_dir(std::path::Path::new("runs"), &config));
+    start_python_if_needed(&config.env, cli.python_venv.as_deref())?;
+    let out = match (&cli.resume, &cli.out) {
+        (Some(dir), _) | (None, Some(dir)) => dir.clone(),
+        (None, None) => create_fresh_run_dir(std::path::Path::new("runs"), &config)?,
+    };
 
     let stop = Arc::new(AtomicBool::new(false));
     let flag = stop.clone();
     ctrlc::set_handler(move || {
         if flag.swap(true, Ordering::SeqCst) {
-            eprintln!("\ninterrupted twice: exiting without a final checkpoint");
+            eprintln!("\ninterrupted twice: exiting now; the latest complete checkpoint is kept");
             std::process::exit(130);
         }
-        eprintln!("\ninterrupted: finishing this iteration and saving a checkpoint (Ctrl-C again to quit now)");
+        eprintln!(
+            "\nstopping: finishing this iteration and saving a checkpoint (again to quit now)"
+        );
     })
-    .context("cannot install the Ctrl-C handler")?;
+    .context("cannot install the signal handler")?;
 
     let total = config.iterations() * config.batch_size() as u64;
     let bar = ProgressBar::new(total);
@@ -165,12 +188,17 @@ fn main() -> Result<()> {
         .expect("valid template"),
     );
     eprintln!(
-        "training {} on {} into {}",
-        config.algo.name(),
+        "{} {} on {} in {}",
+        if cli.resume.is_some() {
+            "resuming"
+        } else {
+            "training"
+        },
+        config.algo.label(),
         config.env,
         out.display()
     );
-    let summary = run(&config, &out, &stop, |trainer, stats| {
+    let on_iteration = |trainer: &critic::Trainer, stats: &critic::IterationStats| {
         bar.set_position(stats.env_steps);
         let ret = trainer
             .recent_return()
@@ -183,58 +211,90 @@ fn main() -> Result<()> {
             "{:.0} steps/s  return {ret}{eval}",
             stats.steps_per_second
         ));
-    });
+    };
+    let summary = if cli.resume.is_some() {
+        critic::run::resume(&config, &out, &stop, on_iteration)
+    } else {
+        critic::run(&config, &out, &stop, on_iteration)
+    };
     bar.finish_and_clear();
     let summary = match summary {
         Ok(summary) => summary,
-        Err(e) if out.join("progress.csv").exists() => {
-            let saved = format!("training stopped; what was saved is in {}", out.display());
-            return Err(anyhow::Error::new(e).context(saved));
-        }
         Err(e) => return Err(e.into()),
     };
     let ret = summary
         .recent_return
         .map_or("no episode finished".into(), |r| format!("{r:.2}"));
+    if summary.stopped_early {
+        println!(
+            "stopped after {} env steps ({} iterations): recent return {ret}; checkpoint saved; continue with `critic --resume {}`",
+            summary.env_steps,
+            summary.iterations,
+            summary.out_dir.display()
+        );
+        std::process::exit(130);
+    }
     println!(
-        "{} after {} env steps ({} iterations{}): recent return {ret}; run folder {}",
-        if summary.stopped_early {
-            "stopped"
-        } else {
-            "done"
-        },
+        "done after {} env steps ({} iterations): recent return {ret}; run folder {}",
         summary.env_steps,
         summary.iterations,
-        if summary.stopped_early {
-            ", interrupted"
-        } else {
-            ""
-        },
         summary.out_dir.display()
     );
     Ok(())
 }
 
-/// `--evaluate RUN_DIR`: loads the run's policy and reports deterministic episodes on its env.
-fn evaluate_run(dir: &std::path::Path, cli: &Cli) -> Result<()> {
-    let config = TrainConfig::load(&dir.join("config.toml"))
-        .with_context(|| format!("{} does not look like a run folder", dir.display()))?;
-    if !critic::envs::is_native(critic::envs::resolve_id(&config.env)) || cli.python_venv.is_some()
-    {
-        start_python(cli.python_venv.as_deref())?;
+/// Starts Python when `env` is not a native env. A native env needs no Python, so a
+/// `--python-venv` given with one is not checked.
+fn start_python_if_needed(env: &str, venv: Option<&std::path::Path>) -> Result<()> {
+    let id = critic::envs::resolve_id(env);
+    if critic::envs::is_native(id) {
+        return Ok(());
     }
+    let known_mujoco = critic::envs::MUJOCO_SHORT_NAMES
+        .iter()
+        .any(|(_, full)| *full == id);
+    match start_python(venv) {
+        Ok(()) => Ok(()),
+        // A misspelt native name is far more likely than a Gymnasium id on a machine without
+        // Python: say which names are known, then why Gymnasium ids cannot be tried.
+        Err(e) if !known_mujoco => Err(anyhow::anyhow!(
+            "{}; other Gymnasium ids need Python, which is not set up: {e:#}",
+            critic::envs::EnvError::UnknownEnv {
+                name: env.to_string(),
+                known: critic::envs::known_env_ids().join(", "),
+            }
+        )),
+        Err(e) => Err(e),
+    }
+}
+
+/// `--evaluate RUN_DIR`: loads the run's policy (latest complete checkpoint) and reports
+/// deterministic episodes on its env, or on `--env` if given (which must have the same spaces).
+fn evaluate_run(dir: &std::path::Path, cli: &Cli) -> Result<()> {
+    let checkpoint = critic::checkpoint::resolve(dir)?;
+    let config = TrainConfig::load(&checkpoint.join(critic::checkpoint::CONFIG_FILE))
+        .with_context(|| format!("{} does not look like a run folder", dir.display()))?;
+    let env_name = cli.env.clone().unwrap_or(config.env.clone());
+    start_python_if_needed(&env_name, cli.python_venv.as_deref())?;
     let policy = critic::Policy::load(dir, &config.device.device())?;
-    let mut env = critic::envs::wrappers::ClipAction::new(critic::envs::make(&config.env)?);
+    let mut env = critic::envs::make(&env_name)?;
     let seed = cli.seed.unwrap_or(config.seed.wrapping_add(2_000_003));
-    let stats = policy.evaluate(&mut env, cli.episodes as usize, seed, config.gamma)?;
+    let settings = critic::eval::EvalSettings {
+        episodes: cli.episodes as usize,
+        seed,
+        gamma: config.gamma,
+        max_steps: config.eval_step_cap(env.max_episode_steps()),
+    };
+    let stats = policy.evaluate(env.as_mut(), settings)?;
     println!(
-        "{} on {}: mean return {:.2}, mean length {:.1}, value error {:.2} over {} episodes (seeds {seed}..)",
-        config.algo.name(),
-        config.env,
+        "{} on {}: mean return {:.2}, mean length {:.1}, value error {:.2} over {} episodes (seeds {seed}..; checkpoint {})",
+        config.algo.label(),
+        env_name,
         stats.mean_return,
         stats.mean_length,
         stats.value_error,
-        cli.episodes
+        cli.episodes,
+        policy.checkpoint_dir().display()
     );
     Ok(())
 }

@@ -7,12 +7,12 @@ use critic_envs::{Action, Env, ObsNormalizer, Space};
 use rand::Rng;
 use rand::SeedableRng;
 
-use crate::checkpoint::{self, ACTOR_FILE, CRITIC_FILE, NORMALIZER_FILE};
+use crate::checkpoint::{self, ACTOR_FILE, CONFIG_FILE, CRITIC_FILE, NORMALIZER_FILE, Spaces};
 use crate::config::TrainConfig;
-use crate::eval::{EvalStats, evaluate};
+use crate::error::TrainError;
+use crate::eval::{EvalSettings, EvalStats, evaluate};
 use crate::nn::{Actor, Critic};
 use crate::tensor::rows_to_tensor;
-use crate::trainer::TrainError;
 
 /// How [`Policy::act`] chooses an action.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -28,15 +28,19 @@ pub struct Policy {
     actor: Actor,
     critic: Critic,
     normalizer: Option<ObsNormalizer>,
-    action_space: Space,
+    spaces: Spaces,
     obs_dim: usize,
     device: Device,
+    /// The checkpoint folder it was loaded from.
+    checkpoint: std::path::PathBuf,
 }
 
 impl Policy {
-    /// Loads the policy saved in the run folder `dir`, onto `device` (a plain device).
+    /// Loads the policy of the latest complete checkpoint of the run folder `dir` (or of the
+    /// checkpoint folder `dir`), onto `device` (a plain device).
     pub fn load(dir: &Path, device: &Device) -> Result<Self, TrainError> {
-        let config = TrainConfig::load(&dir.join("config.toml"))?;
+        let dir = &checkpoint::resolve(dir)?;
+        let config = TrainConfig::load(&dir.join(CONFIG_FILE))?;
         let spaces = checkpoint::load_spaces(dir)?;
         let obs_dim = spaces.observation.flat_dim();
         // Weights are overwritten by the file; the init only builds the architecture.
@@ -63,15 +67,49 @@ impl Policy {
             actor,
             critic,
             normalizer,
-            action_space: spaces.action,
+            spaces,
             obs_dim,
             device: device.clone(),
+            checkpoint: dir.clone(),
         })
     }
 
     /// The action space the policy acts in.
     pub fn action_space(&self) -> &Space {
-        &self.action_space
+        &self.spaces.action
+    }
+
+    /// The observation space the policy was trained on.
+    pub fn observation_space(&self) -> &Space {
+        &self.spaces.observation
+    }
+
+    /// The checkpoint folder the policy was loaded from.
+    pub fn checkpoint_dir(&self) -> &Path {
+        &self.checkpoint
+    }
+
+    /// An error unless `env` has the spaces the policy was trained on.
+    pub fn check_env(&self, env: &dyn Env) -> Result<(), TrainError> {
+        for (what, found, expected) in [
+            (
+                "observation",
+                env.observation_space(),
+                &self.spaces.observation,
+            ),
+            ("action", env.action_space(), &self.spaces.action),
+        ] {
+            if found != expected {
+                return Err(TrainError::Setup(format!(
+                    "env `{}` has {what} space {}, but the policy was trained on {}; evaluate \
+                     it on the env it was trained on",
+                    env.id(),
+                    found.describe(),
+                    expected.describe()
+                )));
+            }
+        }
+        Ok(())
     }
 
     fn input(&self, obs: &[f64]) -> Result<Tensor<2>, TrainError> {
@@ -101,7 +139,7 @@ impl Policy {
             ActMode::Deterministic => dist.mode().remove(0),
             ActMode::Sampled => dist.sample(rng).1.remove(0),
         };
-        Ok(match (action, &self.action_space) {
+        Ok(match (action, &self.spaces.action) {
             (Action::Box(a), Space::Box(b)) => Action::Box(b.clip(&a)),
             (a, _) => a,
         })
@@ -112,24 +150,21 @@ impl Policy {
         Ok(self.critic.forward(self.input(obs)?).into_scalar::<f32>() as f64)
     }
 
-    /// Runs `episodes` deterministic episodes of `env` (episode `k` reset with `seed + k`), as
-    /// the trainer's evaluation does; `gamma` discounts the value-estimation error.
+    /// Runs deterministic episodes of `env` as the trainer's evaluation does (see
+    /// [`EvalSettings`]), after checking that `env` has the policy's spaces.
     pub fn evaluate(
         &self,
         env: &mut dyn Env,
-        episodes: usize,
-        seed: u64,
-        gamma: f64,
+        settings: EvalSettings,
     ) -> Result<EvalStats, TrainError> {
+        self.check_env(env)?;
         evaluate(
             env,
             &self.actor,
             &self.critic,
             self.normalizer.as_ref(),
             &self.device,
-            episodes,
-            seed,
-            gamma,
+            settings,
         )
     }
 }

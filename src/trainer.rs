@@ -13,34 +13,23 @@
 use std::collections::VecDeque;
 use std::time::Instant;
 
+use std::path::Path;
+
 use burn::module::Module;
+use burn::optim::OptimizerRecord;
 use burn::tensor::Device;
-use critic_envs::{Env, EnvError, ObsNormalizer, Space, VecEnv};
+use critic_envs::{Env, ObsNormalizer, Space, VecEnv, VecEnvState};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
 
 use crate::algo::{Agent, Batch, PolicyUpdate, UpdateStats};
 use crate::buffer::{RolloutBuffer, explained_variance};
-use crate::config::{ConfigError, TrainConfig};
-use crate::eval::{EvalStats, evaluate};
+use crate::checkpoint::{self as ckpt, RngState, Spaces};
+use crate::config::TrainConfig;
+pub use crate::error::TrainError;
+use crate::eval::{EvalSettings, EvalStats, evaluate};
 use crate::tensor::{rows_to_tensor, to_f32s, to_f64s};
-
-/// What can stop training.
-#[derive(Debug, thiserror::Error)]
-pub enum TrainError {
-    /// The config is not valid.
-    #[error(transparent)]
-    Config(#[from] ConfigError),
-    /// An env failed (including a NaN observation or reward).
-    #[error(transparent)]
-    Env(#[from] EnvError),
-    /// The envs do not fit the config or each other.
-    #[error("{0}")]
-    Setup(String),
-    /// A run folder or checkpoint could not be written or read.
-    #[error("{0}")]
-    Io(String),
-}
 
 /// Diagnostics of one iteration: one row of `progress.csv`.
 #[derive(Clone, Debug, PartialEq)]
@@ -55,8 +44,9 @@ pub struct IterationStats {
     pub episode_return: Option<f64>,
     /// Mean length of those episodes, if any ended.
     pub episode_length: Option<f64>,
-    /// Explained variance of the rollout's values with respect to the value targets.
-    pub explained_variance: f64,
+    /// Explained variance of the rollout's values with respect to the value targets (`None`
+    /// when the targets have no variance, as in a batch of one).
+    pub explained_variance: Option<f64>,
     /// The update's diagnostics.
     pub update: UpdateStats,
     /// Evaluation, on the iterations that evaluate.
@@ -104,6 +94,8 @@ pub struct Trainer {
     iteration: u64,
     env_steps: u64,
     recent_returns: VecDeque<f64>,
+    /// The losses of the last iteration, for the message of a non-finite update.
+    last_losses: Option<LastLosses>,
     /// The thread pool the backend's kernels run in (see `TrainConfig::cpu_threads`).
     pool: std::sync::Arc<rayon::ThreadPool>,
 }
@@ -133,15 +125,11 @@ impl Trainer {
         let action_space = envs.action_space().clone();
         let act_dim = action_space.flat_dim();
 
+        let threads = config.kernel_threads();
         let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(config.cpu_threads)
+            .num_threads(threads)
             .build()
-            .map_err(|e| {
-                TrainError::Setup(format!(
-                    "cannot start {} CPU threads: {e}",
-                    config.cpu_threads
-                ))
-            })?
+            .map_err(|e| TrainError::Setup(format!("cannot start {threads} CPU threads: {e}")))?
             .into();
         let train_device = device.clone().autodiff();
         let mut init_rng = rng(config.seed, 0);
@@ -179,6 +167,7 @@ impl Trainer {
             iteration: 0,
             env_steps: 0,
             recent_returns: VecDeque::new(),
+            last_losses: None,
             pool,
         })
     }
@@ -270,8 +259,26 @@ impl Trainer {
         let update = self
             .config
             .algo
-            .update(&mut self.agent, &batch, &mut self.update_rng);
+            .update(&mut self.agent, &batch, &mut self.update_rng)
+            .map_err(|error| TrainError::NonFinite {
+                iteration: self.iteration + 1,
+                error,
+                last_finite: match &self.last_losses {
+                    Some(l) => format!(
+                        "Last finite losses (iteration {}): value loss {} before and {} after \
+                         the update, policy loss {}",
+                        l.iteration, l.value_loss_before, l.value_loss_after, l.policy_loss
+                    ),
+                    None => "No iteration had finished yet".to_string(),
+                },
+            })?;
         let update_seconds = update_start.elapsed().as_secs_f64();
+        self.last_losses = Some(LastLosses {
+            iteration: self.iteration + 1,
+            value_loss_before: update.value_loss_before,
+            value_loss_after: update.value_loss_after,
+            policy_loss: update.policy_loss,
+        });
 
         self.iteration += 1;
         let batch = self.config.batch_size() as u64;
@@ -284,15 +291,19 @@ impl Trainer {
                     .normalize_observations
                     .then_some(&self.normalizer);
                 let seed = self.config.seed.wrapping_add(1_000_003);
+                let max_steps = self.config.eval_step_cap(env.max_episode_steps());
                 Some(evaluate(
                     env.as_mut(),
                     &self.agent.actor.valid(),
                     &self.agent.critic.valid(),
                     normalizer,
                     &self.device,
-                    self.config.eval_episodes,
-                    seed,
-                    self.config.gamma,
+                    EvalSettings {
+                        episodes: self.config.eval_episodes,
+                        seed,
+                        gamma: self.config.gamma,
+                        max_steps,
+                    },
                 )?)
             }
             _ => None,
@@ -351,7 +362,7 @@ impl Trainer {
                 count += 1;
                 ret_sum += ep.episode_return;
                 len_sum += ep.length as f64;
-                if self.recent_returns.len() == 20 {
+                if self.recent_returns.len() == RECENT_EPISODES {
                     self.recent_returns.pop_front();
                 }
                 self.recent_returns.push_back(ep.episode_return);
@@ -381,16 +392,217 @@ impl Trainer {
         })
     }
 
-    /// Saves the actor, critic and normaliser into `dir` (see [`crate::run`] for the layout).
-    pub fn save_checkpoint(&self, dir: &std::path::Path) -> Result<(), TrainError> {
-        crate::checkpoint::save(
-            dir,
-            &self.agent.actor,
-            &self.agent.critic,
-            &self.normalizer,
-            self.config.normalize_observations,
-        )
+    /// The spaces the networks were built for.
+    pub fn spaces(&self) -> Spaces {
+        Spaces {
+            observation: self.envs.observation_space().clone(),
+            action: self.envs.action_space().clone(),
+        }
     }
+
+    /// Writes a complete checkpoint (see [`crate::checkpoint`] for its files) into `dir`,
+    /// which must not exist yet or be empty; every file is fsynced. For crash-safe checkpoints
+    /// inside a run folder, [`crate::run`] wraps this in [`crate::checkpoint::commit`].
+    ///
+    /// Refuses to write non-finite parameters or statistics.
+    pub fn save_checkpoint(&self, dir: &Path) -> Result<(), TrainError> {
+        std::fs::create_dir_all(dir).map_err(|e| ckpt::io("create", dir, e))?;
+        ckpt::write_new(
+            &dir.join(ckpt::CONFIG_FILE),
+            self.config.to_toml().as_bytes(),
+        )?;
+        ckpt::save_spaces(dir, &self.spaces())?;
+        ckpt::save_module(&self.agent.actor, "actor", &dir.join(ckpt::ACTOR_FILE))?;
+        ckpt::save_module(&self.agent.critic, "critic", &dir.join(ckpt::CRITIC_FILE))?;
+        let (actor_adam, critic_adam) = self.agent.optimizer_records();
+        for (record, file) in [
+            (actor_adam, ckpt::ACTOR_ADAM_FILE),
+            (critic_adam, ckpt::CRITIC_ADAM_FILE),
+        ] {
+            ckpt::save_optimizer(record, &dir.join(file))?;
+        }
+        let normalizer = dir.join(ckpt::NORMALIZER_FILE);
+        self.normalizer.save(&normalizer)?;
+        ckpt::fsync_file(&normalizer)?;
+        let state = TrainerState {
+            format: TrainerState::FORMAT,
+            iteration: self.iteration,
+            env_steps: self.env_steps,
+            obs: self.obs.clone(),
+            recent_returns: self.recent_returns.iter().copied().collect(),
+            action_rng: RngState::of(&self.action_rng),
+            update_rng: RngState::of(&self.update_rng),
+            last_losses: self.last_losses.clone(),
+        };
+        if state.obs.iter().any(|x| !x.is_finite()) {
+            return Err(TrainError::Io(
+                "the current observations are not finite; not writing a checkpoint".into(),
+            ));
+        }
+        ckpt::write_json(&dir.join(ckpt::TRAINER_FILE), &state)?;
+        let envs = self.envs.save_state()?;
+        ckpt::write_json(&dir.join(ckpt::ENVS_FILE), &envs)?;
+        Ok(())
+    }
+
+    /// Restores the whole state of the checkpoint in `dir` (written by
+    /// [`Trainer::save_checkpoint`] of a trainer with the same config, but for `total_steps`,
+    /// on the same kind of envs), so that training continues exactly as the run that saved
+    /// it would have.
+    ///
+    /// Envs that could not save their state (see [`critic_envs::Env::save_state`]) start fresh
+    /// episodes instead; the report lists them.
+    pub fn restore(&mut self, dir: &Path) -> Result<RestoreReport, TrainError> {
+        let saved = TrainConfig::load(&dir.join(ckpt::CONFIG_FILE))?;
+        if let Some(key) = crate::config::first_difference(&saved, &self.config, &["total_steps"]) {
+            return Err(TrainError::Setup(format!(
+                "the checkpoint {} was saved with another config: `{key}` differs",
+                dir.display()
+            )));
+        }
+        let spaces = ckpt::load_spaces(dir)?;
+        if spaces != self.spaces() {
+            return Err(TrainError::Setup(format!(
+                "the checkpoint {} was saved for observation space {} and action space {}, \
+                 but the envs have {} and {}",
+                dir.display(),
+                spaces.observation.describe(),
+                spaces.action.describe(),
+                self.envs.observation_space().describe(),
+                self.envs.action_space().describe()
+            )));
+        }
+        let state: TrainerState = ckpt::read_json(&dir.join(ckpt::TRAINER_FILE))?;
+        if state.format != TrainerState::FORMAT {
+            return Err(TrainError::Io(format!(
+                "{} has checkpoint format {}; this critic reads format {}",
+                dir.join(ckpt::TRAINER_FILE).display(),
+                state.format,
+                TrainerState::FORMAT
+            )));
+        }
+        let n = self.envs.num_envs() * self.envs.obs_dim();
+        if state.obs.len() != n || state.recent_returns.len() > RECENT_EPISODES {
+            return Err(TrainError::Io(format!(
+                "{} does not fit this run ({} observation values, expected {n})",
+                dir.join(ckpt::TRAINER_FILE).display(),
+                state.obs.len()
+            )));
+        }
+        let bad_rng =
+            |e: String| TrainError::Io(format!("{}: {e}", dir.join(ckpt::TRAINER_FILE).display()));
+        let action_rng = state.action_rng.restore().map_err(bad_rng)?;
+        let update_rng = state.update_rng.restore().map_err(bad_rng)?;
+        let normalizer = ObsNormalizer::load(&dir.join(ckpt::NORMALIZER_FILE))?;
+        if normalizer.stats.dim() != self.envs.obs_dim() {
+            return Err(TrainError::Io(format!(
+                "{} has statistics for {} values, the envs observe {}",
+                dir.join(ckpt::NORMALIZER_FILE).display(),
+                normalizer.stats.dim(),
+                self.envs.obs_dim()
+            )));
+        }
+        let actor = ckpt::load_module(self.agent.actor.clone(), &dir.join(ckpt::ACTOR_FILE))?;
+        let critic = ckpt::load_module(self.agent.critic.clone(), &dir.join(ckpt::CRITIC_FILE))?;
+        let load_adam = |file: &str| {
+            let path = dir.join(file);
+            if !path.is_file() {
+                return Err(TrainError::Io(format!(
+                    "checkpoint file {} does not exist",
+                    path.display()
+                )));
+            }
+            OptimizerRecord::load(&path).map_err(|e| {
+                TrainError::Io(format!(
+                    "{} is not a valid optimizer state (truncated or corrupt): {e:?}",
+                    path.display()
+                ))
+            })
+        };
+        let (actor_adam, critic_adam) = (
+            load_adam(ckpt::ACTOR_ADAM_FILE)?,
+            load_adam(ckpt::CRITIC_ADAM_FILE)?,
+        );
+        let envs: VecEnvState = ckpt::read_json(&dir.join(ckpt::ENVS_FILE))?;
+
+        // Everything is read and checked: now change the trainer.
+        let fresh_seed = self
+            .config
+            .seed
+            .wrapping_add(FRESH_SEED_OFFSET)
+            .wrapping_add(state.iteration.wrapping_mul(self.envs.num_envs() as u64));
+        let fresh = self.envs.load_state(&envs, fresh_seed)?;
+        self.agent.actor = actor;
+        self.agent.critic = critic;
+        self.agent.load_optimizer_records(actor_adam, critic_adam);
+        self.normalizer = normalizer;
+        self.obs = state.obs;
+        let dim = self.envs.obs_dim();
+        let mut fresh_envs = Vec::with_capacity(fresh.len());
+        for (i, mut first) in fresh {
+            if self.config.normalize_observations {
+                self.normalizer.normalize(&mut first);
+            }
+            self.obs[i * dim..(i + 1) * dim].copy_from_slice(&first);
+            fresh_envs.push(i);
+        }
+        self.action_rng = action_rng;
+        self.update_rng = update_rng;
+        self.iteration = state.iteration;
+        self.env_steps = state.env_steps;
+        self.recent_returns = state.recent_returns.into_iter().collect();
+        self.last_losses = state.last_losses;
+        Ok(RestoreReport {
+            iteration: self.iteration,
+            env_steps: self.env_steps,
+            fresh_envs,
+        })
+    }
+}
+
+/// Seeds of envs that start fresh episodes on a resume are derived from the run seed plus this.
+const FRESH_SEED_OFFSET: u64 = 7_000_003;
+
+/// Finished episodes whose mean is the "recent return".
+const RECENT_EPISODES: usize = 20;
+
+/// What [`Trainer::restore`] did.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RestoreReport {
+    /// Iterations done at the checkpoint.
+    pub iteration: u64,
+    /// Env steps taken at the checkpoint.
+    pub env_steps: u64,
+    /// Envs whose state could not be restored: they started fresh episodes.
+    pub fresh_envs: Vec<usize>,
+}
+
+/// The losses of one iteration, kept for the message of a later non-finite update.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct LastLosses {
+    iteration: u64,
+    value_loss_before: f64,
+    value_loss_after: f64,
+    policy_loss: f64,
+}
+
+/// `trainer.json`: the trainer's own state in a checkpoint.
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TrainerState {
+    format: u32,
+    iteration: u64,
+    env_steps: u64,
+    /// The normalised observations the next step acts on, `[num_envs, obs_dim]`.
+    obs: Vec<f64>,
+    recent_returns: Vec<f64>,
+    action_rng: RngState,
+    update_rng: RngState,
+    last_losses: Option<LastLosses>,
+}
+
+impl TrainerState {
+    const FORMAT: u32 = 1;
 }
 
 /// Whether the iteration that brought the step count to `steps` (from `steps - batch`)

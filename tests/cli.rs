@@ -139,8 +139,5 @@ fn evaluates_a_saved_run() {
         "{stdout}"
     );
     let (ok, _, stderr) = critic(&["--evaluate", dir.path().to_str().unwrap()]);
-    assert!(
-        !ok && stderr.contains("does not look like a run folder"),
-        "{stderr}"
-    );
+    assert!(!ok && stderr.contains("not a run folder"), "{stderr}");
 }

@@ -31,12 +31,13 @@ fn a_short_vpg_run_on_hopper_v5_completes_and_writes_its_csv() {
     let rows: Vec<&str> = csv.lines().collect();
     assert_eq!(rows.len(), 3, "{csv}");
     assert!(rows[2].starts_with("2,4096,"), "{}", rows[2]);
-    let spaces = critic::checkpoint::load_spaces(&out).unwrap();
+    let checkpoint = critic::checkpoint::latest(&out).unwrap().unwrap();
+    let spaces = critic::checkpoint::load_spaces(&checkpoint).unwrap();
     assert_eq!(
         (spaces.observation.flat_dim(), spaces.action.flat_dim()),
         (11, 3)
     );
-    assert!(out.join("actor.bpk").is_file() && out.join("normalizer.json").is_file());
+    assert!(checkpoint.join("actor.bpk").is_file() && checkpoint.join("normalizer.json").is_file());
 }
 
 #[test]

@@ -15,23 +15,79 @@ fn short(algo: &str, env: &str) -> TrainConfig {
     c
 }
 
+/// What the trained networks say about `obs` at the end of a run: the deterministic action
+/// and the critic's value, computed from the trainer itself.
+fn trained_outputs(trainer: &critic::Trainer, obs: &[f64]) -> (Action, f64) {
+    use critic::burn::module::Module;
+    let mut x = obs.to_vec();
+    trainer.normalizer().normalize(&mut x);
+    let device = critic::device::Backend::Flex.device();
+    let t = critic::tensor::rows_to_tensor(&x, x.len(), &device);
+    let actor = trainer.agent().actor.valid();
+    let action = match actor.forward(t.clone()).mode().remove(0) {
+        Action::Box(a) => Action::Box(
+            trainer
+                .envs()
+                .action_space()
+                .as_box()
+                .map_or(a.clone(), |b| b.clip(&a)),
+        ),
+        a => a,
+    };
+    let value = trainer
+        .agent()
+        .critic
+        .valid()
+        .forward(t)
+        .into_scalar::<f32>() as f64;
+    (action, value)
+}
+
 #[test]
-fn a_run_folder_holds_everything_and_loads_back_into_a_policy() {
+fn a_run_folder_holds_everything_and_loads_back_into_the_trained_policy() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let config = short("ppo", "Pendulum-v1");
-    let summary = run(&config, &out, &AtomicBool::new(false), |_, _| {}).unwrap();
+    let obs = critic::envs::make("Pendulum-v1")
+        .unwrap()
+        .reset(Some(3))
+        .unwrap()
+        .obs;
+    let mut trained = None;
+    let summary = run(&config, &out, &AtomicBool::new(false), |trainer, stats| {
+        if stats.iteration == 3 {
+            trained = Some(trained_outputs(trainer, &obs));
+        }
+    })
+    .unwrap();
     assert_eq!((summary.iterations, summary.stopped_early), (3, false));
     for f in [
         "config.toml",
         "spaces.json",
         "progress.csv",
         "learning_curve.svg",
-        "actor.bpk",
-        "critic.bpk",
-        "normalizer.json",
+        "status.json",
+        "checkpoints/latest",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let status = critic::run::read_status(&out).unwrap();
+    assert_eq!(status.state, critic::run::RunState::Finished);
+    assert_eq!(status.checkpoint_iteration, 3);
+    let checkpoint = critic::checkpoint::latest(&out).unwrap().unwrap();
+    assert_eq!(checkpoint, out.join("checkpoints/00000003"));
+    for f in [
+        "config.toml",
+        "spaces.json",
+        "actor.bpk",
+        "critic.bpk",
+        "actor_adam.bpk",
+        "critic_adam.bpk",
+        "normalizer.json",
+        "trainer.json",
+        "envs.json",
+    ] {
+        assert!(checkpoint.join(f).is_file(), "checkpoint file {f} missing");
     }
     assert_eq!(TrainConfig::load(&out.join("config.toml")).unwrap(), config);
     let csv = std::fs::read_to_string(out.join("progress.csv")).unwrap();
@@ -41,13 +97,15 @@ fn a_run_folder_holds_everything_and_loads_back_into_a_policy() {
 
     let policy = Policy::load(&out, &critic::device::Backend::Flex.device()).unwrap();
     let mut env = critic::envs::make("Pendulum-v1").unwrap();
-    let obs = env.reset(Some(3)).unwrap().obs;
+    env.reset(Some(3)).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let a = policy.act(&obs, ActMode::Deterministic, &mut rng).unwrap();
+    let (want_action, want_value) = trained.expect("the last iteration was seen");
+    assert_eq!(a, want_action, "the loaded actor is not the trained one");
     assert_eq!(
-        a,
-        policy.act(&obs, ActMode::Deterministic, &mut rng).unwrap(),
-        "deterministic acts differ"
+        policy.value(&obs).unwrap(),
+        want_value,
+        "the loaded critic is not the trained one"
     );
     let sampled = policy.act(&obs, ActMode::Sampled, &mut rng).unwrap();
     match (&a, &sampled) {
@@ -58,7 +116,6 @@ fn a_run_folder_holds_everything_and_loads_back_into_a_policy() {
         other => panic!("Pendulum acts in a Box, got {other:?}"),
     }
     assert!(env.step(&a).is_ok());
-    assert!(policy.value(&obs).unwrap().is_finite());
     assert!(
         policy
             .act(&[0.0; 5], ActMode::Deterministic, &mut rng)
@@ -68,29 +125,34 @@ fn a_run_folder_holds_everything_and_loads_back_into_a_policy() {
 }
 
 #[test]
-fn a_discrete_policy_loads_and_picks_a_valid_action() {
+fn a_discrete_policy_loads_and_matches_the_trained_one() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
-    run(
-        &short("vpg", "CartPole-v1"),
-        &out,
-        &AtomicBool::new(false),
-        |_, _| {},
-    )
-    .unwrap();
-    let policy = Policy::load(&out, &critic::device::Backend::Flex.device()).unwrap();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let obs = critic::envs::make("CartPole-v1")
         .unwrap()
         .reset(Some(0))
         .unwrap()
         .obs;
-    for mode in [ActMode::Deterministic, ActMode::Sampled] {
-        assert!(matches!(
-            policy.act(&obs, mode, &mut rng).unwrap(),
-            Action::Discrete(0 | 1)
-        ));
-    }
+    let mut trained = None;
+    run(
+        &short("vpg", "CartPole-v1"),
+        &out,
+        &AtomicBool::new(false),
+        |trainer, _| trained = Some(trained_outputs(trainer, &obs)),
+    )
+    .unwrap();
+    let policy = Policy::load(&out, &critic::device::Backend::Flex.device()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    let (want_action, want_value) = trained.unwrap();
+    assert_eq!(
+        policy.act(&obs, ActMode::Deterministic, &mut rng).unwrap(),
+        want_action
+    );
+    assert_eq!(policy.value(&obs).unwrap(), want_value);
+    assert!(matches!(
+        policy.act(&obs, ActMode::Sampled, &mut rng).unwrap(),
+        Action::Discrete(0 | 1)
+    ));
 }
 
 #[test]
@@ -103,10 +165,17 @@ fn an_existing_run_is_never_overwritten() {
     let err = run(&config, &out, &AtomicBool::new(false), |_, _| {})
         .unwrap_err()
         .to_string();
-    assert!(err.contains("already holds a run"), "{err}");
+    assert!(
+        err.contains("already holds a run") && err.contains("--resume"),
+        "{err}"
+    );
     assert_eq!(std::fs::read(out.join("progress.csv")).unwrap(), before);
-    let fresh = critic::run::fresh_run_dir(dir.path(), &config);
-    assert_ne!(fresh, out);
+    // Default folder names tell K apart and never collide.
+    let a = critic::run::create_fresh_run_dir(dir.path(), &config).unwrap();
+    let b = critic::run::create_fresh_run_dir(dir.path(), &config).unwrap();
+    assert_ne!(a, b);
+    assert_eq!(a.file_name().unwrap(), "vpg50-CartPole-v1-seed1");
+    assert_eq!(b.file_name().unwrap(), "vpg50-CartPole-v1-seed1-2");
 }
 
 #[test]
@@ -123,6 +192,9 @@ fn a_stop_request_ends_the_run_with_a_checkpoint() {
     assert!(summary.stopped_early);
     assert_eq!(summary.iterations, 1);
     assert!(Policy::load(&out, &critic::device::Backend::Flex.device()).is_ok());
+    let status = critic::run::read_status(&out).unwrap();
+    assert_eq!(status.state, critic::run::RunState::Stopped);
+    assert_eq!(status.checkpoint_iteration, 1);
 }
 
 #[test]
@@ -137,24 +209,43 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
     )
     .unwrap();
     let device = critic::device::Backend::Flex.device();
+    let checkpoint = critic::checkpoint::latest(&out).unwrap().unwrap();
 
-    let actor = out.join("actor.bpk");
+    let actor = checkpoint.join("actor.bpk");
     let bytes = std::fs::read(&actor).unwrap();
-    std::fs::write(&actor, &bytes[..bytes.len() / 2]).unwrap();
+    for (what, content) in [
+        ("truncated", &bytes[..bytes.len() / 2]),
+        ("zero-byte", &[][..]),
+        ("garbage", &b"not a burnpack file"[..]),
+    ] {
+        std::fs::write(&actor, content).unwrap();
+        let err = Policy::load(&out, &device)
+            .err()
+            .unwrap_or_else(|| panic!("a {what} actor loads"))
+            .to_string();
+        assert!(err.contains("actor.bpk"), "{what}: {err}");
+    }
+
+    // Another architecture: the actor of a run with other hidden layers.
+    let other = dir.path().join("other");
+    let mut wide = short("vpg", "CartPole-v1");
+    wide.actor.hidden = vec![8];
+    run(&wide, &other, &AtomicBool::new(false), |_, _| {}).unwrap();
+    let other_actor = critic::checkpoint::latest(&other)
+        .unwrap()
+        .unwrap()
+        .join("actor.bpk");
+    std::fs::copy(other_actor, &actor).unwrap();
     let err = Policy::load(&out, &device)
         .err()
-        .expect("a truncated actor loads")
+        .expect("an actor of another architecture loads")
         .to_string();
-    assert!(err.contains("actor.bpk"), "{err}");
+    assert!(
+        err.contains("actor.bpk") && err.contains("architecture"),
+        "{err}"
+    );
 
-    std::fs::write(&actor, b"not a burnpack file").unwrap();
-    let err = Policy::load(&out, &device)
-        .err()
-        .expect("a garbage actor loads")
-        .to_string();
-    assert!(err.contains("actor.bpk"), "{err}");
-
-    std::fs::write(out.join("normalizer.json"), "{\"stats\": 3}").unwrap();
+    std::fs::write(checkpoint.join("normalizer.json"), "{\"stats\": 3}").unwrap();
     std::fs::write(&actor, &bytes).unwrap();
     let err = Policy::load(&out, &device)
         .err()
@@ -162,7 +253,7 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
         .to_string();
     assert!(err.contains("normalizer.json"), "{err}");
 
-    std::fs::remove_file(out.join("critic.bpk")).unwrap();
+    std::fs::remove_file(checkpoint.join("critic.bpk")).unwrap();
     let err = Policy::load(&out, &device)
         .err()
         .expect("a missing critic loads")
@@ -171,4 +262,10 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
         err.contains("critic.bpk") && err.contains("does not exist"),
         "{err}"
     );
+
+    let err = Policy::load(dir.path(), &device)
+        .err()
+        .expect("a folder that is not a run loads")
+        .to_string();
+    assert!(err.contains("not a run folder"), "{err}");
 }

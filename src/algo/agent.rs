@@ -1,8 +1,42 @@
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, OptimizerRecord};
 use burn::tensor::{Device, Gradients, Tensor, TensorData};
 
 use super::clip::clip_grad_norm;
 use crate::nn::{Actor, Critic};
+
+/// A loss or gradient that is NaN or infinite. The update that met it stopped before the
+/// gradient reached the optimizer, so no parameter took a non-finite step.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("the {network}'s {quantity} is {value} at {during}")]
+pub struct NonFinite {
+    /// `"actor"` or `"critic"`.
+    pub network: &'static str,
+    /// `"loss"` or `"gradient norm"`.
+    pub quantity: &'static str,
+    /// The value found.
+    pub value: f64,
+    /// Where in the update, e.g. `"value step 12 of 50"`.
+    pub during: String,
+}
+
+/// `value` if finite, else the [`NonFinite`] error for it.
+pub(crate) fn finite(
+    value: f64,
+    network: &'static str,
+    quantity: &'static str,
+    during: impl FnOnce() -> String,
+) -> Result<f64, NonFinite> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(NonFinite {
+            network,
+            quantity,
+            value,
+            during: during(),
+        })
+    }
+}
 
 /// The learner's state: actor and critic on an autodiff device, each with its own Adam.
 pub struct Agent {
@@ -51,25 +85,49 @@ impl Agent {
     }
 
     /// Clips the actor's gradients in `grads` and takes one Adam step; returns the norm before
-    /// clipping.
-    pub fn step_actor(&mut self, grads: &mut Gradients) -> f64 {
+    /// clipping. A non-finite norm is an error and the step is not taken; `during` names the
+    /// place in the update for the message.
+    pub fn step_actor(
+        &mut self,
+        grads: &mut Gradients,
+        during: impl FnOnce() -> String,
+    ) -> Result<f64, NonFinite> {
         let mut params = GradientsParams::from_module(grads, &self.actor);
         let norm = clip_grad_norm(&self.actor, &mut params, self.max_grad_norm);
+        finite(norm, "actor", "gradient norm", during)?;
         self.actor = self
             .actor_optim
             .step(self.policy_lr, self.actor.clone(), params);
-        norm
+        Ok(norm)
     }
 
     /// Clips the critic's gradients in `grads` and takes one Adam step; returns the norm before
-    /// clipping.
-    pub fn step_critic(&mut self, grads: &mut Gradients) -> f64 {
+    /// clipping. A non-finite norm is an error and the step is not taken.
+    pub fn step_critic(
+        &mut self,
+        grads: &mut Gradients,
+        during: impl FnOnce() -> String,
+    ) -> Result<f64, NonFinite> {
         let mut params = GradientsParams::from_module(grads, &self.critic);
         let norm = clip_grad_norm(&self.critic, &mut params, self.max_grad_norm);
+        finite(norm, "critic", "gradient norm", during)?;
         self.critic = self
             .critic_optim
             .step(self.value_lr, self.critic.clone(), params);
-        norm
+        Ok(norm)
+    }
+
+    /// The Adam states of the actor and the critic, for a checkpoint.
+    pub fn optimizer_records(&self) -> (OptimizerRecord, OptimizerRecord) {
+        (self.actor_optim.to_record(), self.critic_optim.to_record())
+    }
+
+    /// Replaces both Adam states with those of a checkpoint (the networks must have been
+    /// loaded from the same checkpoint, so that parameter ids match).
+    pub fn load_optimizer_records(&mut self, actor: OptimizerRecord, critic: OptimizerRecord) {
+        let take = |o: &mut ModuleOptimizer| std::mem::replace(o, AdamConfig::new().init());
+        self.actor_optim = take(&mut self.actor_optim).load_record(actor);
+        self.critic_optim = take(&mut self.critic_optim).load_record(critic);
     }
 }
 

@@ -9,7 +9,7 @@ mod clip;
 mod ppo;
 mod vpg;
 
-pub use agent::{Agent, Batch};
+pub use agent::{Agent, Batch, NonFinite};
 pub use clip::clip_grad_norm;
 pub use ppo::Ppo;
 pub use vpg::Vpg;
@@ -45,7 +45,15 @@ pub struct UpdateStats {
 /// An update rule: what VPG and PPO do differently.
 pub trait PolicyUpdate {
     /// Updates `agent` on `batch`; `rng` shuffles minibatches where the rule uses them.
-    fn update(&self, agent: &mut Agent, batch: &Batch, rng: &mut ChaCha8Rng) -> UpdateStats;
+    ///
+    /// Stops with [`NonFinite`] at the first loss or gradient that is NaN or infinite, before
+    /// that gradient reaches the optimizer.
+    fn update(
+        &self,
+        agent: &mut Agent,
+        batch: &Batch,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<UpdateStats, NonFinite>;
 }
 
 /// The algorithm of a run and its own settings.
@@ -67,6 +75,14 @@ impl Algo {
         }
     }
 
+    /// A short label that tells settings apart: `"vpg50"` (with K), `"ppo"`.
+    pub fn label(&self) -> String {
+        match self {
+            Algo::Vpg(v) => format!("vpg{}", v.value_steps),
+            Algo::Ppo(_) => "ppo".into(),
+        }
+    }
+
     /// Checks the settings, saying what to change.
     pub fn validate(&self, batch_size: usize) -> Result<(), String> {
         match self {
@@ -77,7 +93,12 @@ impl Algo {
 }
 
 impl PolicyUpdate for Algo {
-    fn update(&self, agent: &mut Agent, batch: &Batch, rng: &mut ChaCha8Rng) -> UpdateStats {
+    fn update(
+        &self,
+        agent: &mut Agent,
+        batch: &Batch,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<UpdateStats, NonFinite> {
         match self {
             Algo::Vpg(v) => v.update(agent, batch, rng),
             Algo::Ppo(p) => p.update(agent, batch, rng),

@@ -3,8 +3,8 @@ use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::agent::scalar;
-use super::{Agent, Batch, PolicyUpdate, UpdateStats, ratio_stats};
+use super::agent::{finite, scalar};
+use super::{Agent, Batch, NonFinite, PolicyUpdate, UpdateStats, ratio_stats};
 use crate::tensor::to_f32s;
 
 /// Proximal policy optimisation with the clipped surrogate objective, as the paper's baseline.
@@ -53,7 +53,12 @@ impl Ppo {
 }
 
 impl PolicyUpdate for Ppo {
-    fn update(&self, agent: &mut Agent, batch: &Batch, rng: &mut ChaCha8Rng) -> UpdateStats {
+    fn update(
+        &self,
+        agent: &mut Agent,
+        batch: &Batch,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<UpdateStats, NonFinite> {
         let device = batch.obs.device();
         let old_dist = agent.actor.forward(batch.obs.clone());
         let old_log_prob = old_dist.log_prob(batch.actions.clone()).detach();
@@ -70,9 +75,18 @@ impl PolicyUpdate for Ppo {
             (0.0, 0.0, 0.0, 0.0, 0.0);
         let (mut ratio_max, mut ratio_min) = (f64::NEG_INFINITY, f64::INFINITY);
         let mut minibatches = 0usize;
-        for _ in 0..self.epochs {
+        let per_epoch = batch.len.div_ceil(self.minibatch_size);
+        for epoch in 0..self.epochs {
             order.shuffle(rng);
-            for chunk in order.chunks(self.minibatch_size) {
+            for (m, chunk) in order.chunks(self.minibatch_size).enumerate() {
+                let during = || {
+                    format!(
+                        "minibatch {} of {per_epoch} in epoch {} of {}",
+                        m + 1,
+                        epoch + 1,
+                        self.epochs
+                    )
+                };
                 let idx = Tensor::<1, Int>::from_data(
                     TensorData::new(chunk.to_vec(), [chunk.len()]),
                     &device,
@@ -89,11 +103,13 @@ impl PolicyUpdate for Ppo {
                 let clipped_obj = ratio.clone().clamp(1.0 - eps, 1.0 + eps) * adv;
                 let pg_loss = unclipped.min_pair(clipped_obj).mean().neg();
                 let v_loss = agent.value_loss(obs, returns);
-                let mut grads = (pg_loss.clone() + v_loss).backward();
-                p_norm += agent.step_actor(&mut grads);
-                v_norm += agent.step_critic(&mut grads);
+                let mut grads = (pg_loss.clone() + v_loss.clone()).backward();
+                let pg = finite(scalar(pg_loss), "actor", "loss", during)?;
+                finite(scalar(v_loss), "critic", "loss", during)?;
+                p_norm += agent.step_actor(&mut grads, during)?;
+                v_norm += agent.step_critic(&mut grads, during)?;
 
-                policy_loss += scalar(pg_loss);
+                policy_loss += pg;
                 let log_ratio = to_f32s(log_ratio.detach());
                 let (mx, mn, k) = ratio_stats(&log_ratio);
                 ratio_max = ratio_max.max(mx);
@@ -108,12 +124,17 @@ impl PolicyUpdate for Ppo {
             }
         }
         let m = minibatches as f64;
-        let value_loss_after = scalar(
-            agent
-                .value_loss(batch.obs.clone(), batch.returns.clone())
-                .detach(),
-        );
-        UpdateStats {
+        let value_loss_after = finite(
+            scalar(
+                agent
+                    .value_loss(batch.obs.clone(), batch.returns.clone())
+                    .detach(),
+            ),
+            "critic",
+            "loss",
+            || "the end of the update".to_string(),
+        )?;
+        Ok(UpdateStats {
             policy_loss: policy_loss / m,
             value_loss_before,
             value_loss_after,
@@ -124,6 +145,6 @@ impl PolicyUpdate for Ppo {
             clip_fraction: Some(clipped / m),
             policy_grad_norm: p_norm / m,
             value_grad_norm: v_norm / m,
-        }
+        })
     }
 }

@@ -1,8 +1,8 @@
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use super::agent::scalar;
-use super::{Agent, Batch, PolicyUpdate, UpdateStats, ratio_stats};
+use super::agent::{finite, scalar};
+use super::{Agent, Batch, NonFinite, PolicyUpdate, UpdateStats, ratio_stats};
 use crate::tensor::to_f32s;
 
 /// Vanilla policy gradient with `value_steps` full-batch critic steps per iteration
@@ -34,30 +34,44 @@ impl Vpg {
 }
 
 impl PolicyUpdate for Vpg {
-    fn update(&self, agent: &mut Agent, batch: &Batch, _rng: &mut ChaCha8Rng) -> UpdateStats {
+    fn update(
+        &self,
+        agent: &mut Agent,
+        batch: &Batch,
+        _rng: &mut ChaCha8Rng,
+    ) -> Result<UpdateStats, NonFinite> {
+        let k_total = self.value_steps;
         let mut value_grad_norm = 0.0;
         let mut value_loss_before = 0.0;
-        for k in 0..self.value_steps {
+        for k in 0..k_total {
+            let during = || format!("value step {} of {k_total}", k + 1);
             let loss = agent.value_loss(batch.obs.clone(), batch.returns.clone());
             let mut grads = loss.backward();
+            let loss = finite(scalar(loss), "critic", "loss", during)?;
             if k == 0 {
-                value_loss_before = scalar(loss);
+                value_loss_before = loss;
             }
-            value_grad_norm += agent.step_critic(&mut grads);
+            value_grad_norm += agent.step_critic(&mut grads, during)?;
         }
-        let value_loss_after = scalar(
-            agent
-                .value_loss(batch.obs.clone(), batch.returns.clone())
-                .detach(),
-        );
+        let value_loss_after = finite(
+            scalar(
+                agent
+                    .value_loss(batch.obs.clone(), batch.returns.clone())
+                    .detach(),
+            ),
+            "critic",
+            "loss",
+            || format!("the end of the {k_total} value steps"),
+        )?;
 
         let dist = agent.actor.forward(batch.obs.clone());
         let log_prob = dist.log_prob(batch.actions.clone());
         let entropy = scalar(dist.mean_entropy().detach());
         let loss = (log_prob.clone() * batch.advantages.clone()).mean().neg();
         let mut grads = loss.backward();
-        let policy_loss = scalar(loss);
-        let policy_grad_norm = agent.step_actor(&mut grads);
+        let during = || "the policy step".to_string();
+        let policy_loss = finite(scalar(loss), "actor", "loss", during)?;
+        let policy_grad_norm = agent.step_actor(&mut grads, during)?;
 
         let new_log_prob = agent
             .actor
@@ -65,7 +79,7 @@ impl PolicyUpdate for Vpg {
             .log_prob(batch.actions.clone());
         let (ratio_max, ratio_min, approx_kl) =
             ratio_stats(&to_f32s(new_log_prob.detach() - log_prob.detach()));
-        UpdateStats {
+        Ok(UpdateStats {
             policy_loss,
             value_loss_before,
             value_loss_after,
@@ -75,7 +89,7 @@ impl PolicyUpdate for Vpg {
             ratio_min,
             clip_fraction: None,
             policy_grad_norm,
-            value_grad_norm: value_grad_norm / self.value_steps as f64,
-        }
+            value_grad_norm: value_grad_norm / k_total as f64,
+        })
     }
 }

@@ -14,7 +14,7 @@ use crate::tensor::to_f32s;
 
 /// Shape and initialisation of the policy network.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct ActorConfig {
     /// Widths of the tanh hidden layers.
     pub hidden: Vec<usize>,
@@ -52,11 +52,14 @@ impl ActorConfig {
             Space::Discrete(n) => (*n, None),
         };
         let head = orthogonal_linear(d, outputs, 0.01, rng, device);
-        Actor {
-            body,
-            head,
-            log_std,
-        }
+        super::init::with_sequential_ids(
+            Actor {
+                body,
+                head,
+                log_std,
+            },
+            super::init::ACTOR_PARAM_IDS,
+        )
     }
 }
 

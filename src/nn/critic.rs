@@ -8,7 +8,7 @@ use super::mlp::{Mlp, orthogonal_linear};
 
 /// Shape of the value network.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct CriticConfig {
     /// Widths of the tanh hidden layers.
     pub hidden: Vec<usize>,
@@ -27,7 +27,7 @@ impl CriticConfig {
     pub fn init<R: Rng + ?Sized>(&self, obs_dim: usize, rng: &mut R, device: &Device) -> Critic {
         let body = Mlp::new(obs_dim, &self.hidden, rng, device);
         let head = orthogonal_linear(body.d_out(obs_dim), 1, 1.0, rng, device);
-        Critic { body, head }
+        super::init::with_sequential_ids(Critic { body, head }, super::init::CRITIC_PARAM_IDS)
     }
 }
 

@@ -1,4 +1,27 @@
+use burn::module::{Module, ModuleMapper, Param, ParamId};
+use burn::tensor::Tensor;
 use rand::Rng;
+
+/// Gives the parameters of `module` the ids `base`, `base + 1`, ... in visiting order.
+///
+/// Burn draws parameter ids at random, and they are written into module and optimizer files;
+/// fixed ids make two runs with the same seed save byte-identical checkpoints.
+pub fn with_sequential_ids<M: Module>(module: M, base: u64) -> M {
+    struct Ids(u64);
+    impl ModuleMapper for Ids {
+        fn map_float<const D: usize>(&mut self, mut param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            param.id = ParamId::from(self.0);
+            self.0 += 1;
+            param
+        }
+    }
+    module.map(&mut Ids(base))
+}
+
+/// The first parameter id of actors ([`with_sequential_ids`]).
+pub(crate) const ACTOR_PARAM_IDS: u64 = 1 << 32;
+/// The first parameter id of critics.
+pub(crate) const CRITIC_PARAM_IDS: u64 = 2 << 32;
 
 /// A uniform draw from `[0, 1)` with 53 random bits (value-stable across rand versions).
 pub(crate) fn unit<R: Rng + ?Sized>(rng: &mut R) -> f64 {

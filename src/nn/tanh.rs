@@ -7,6 +7,12 @@
 //! elementwise`). The result is within 2.5e-7 of libm's `tanhf` everywhere (absolute error;
 //! exp overflow gives exactly +-1), and autodiff is given the derivative `1 - y^2` of the
 //! computed output directly, so the backward pass costs one multiply like Burn's own tanh.
+//!
+//! The derivative must not come from differentiating the `exp` formula: `d/dx exp(2x)` is
+//! `inf` once `x` passes about 44 (f32 overflow), and `0 * inf` makes the gradient NaN. So
+//! whenever `x` takes part in an autodiff graph ([`Tensor::is_tracked`], true for a layer's
+//! pre-activation, not only for leaf tensors), the value is computed on a detached copy and
+//! the slope is attached by hand.
 
 use burn::tensor::Tensor;
 
@@ -25,13 +31,16 @@ fn tanh_from_exp<const D: usize>(x: Tensor<D>) -> Tensor<D> {
 /// # Shapes
 /// Any; the output has the input's shape.
 pub fn tanh<const D: usize>(x: Tensor<D>) -> Tensor<D> {
-    if !x.is_require_grad() {
+    if !x.is_tracked() {
         return tanh_from_exp(x);
     }
-    let x_const = x.clone().detach();
-    let y = tanh_from_exp(x_const.clone());
+    // Value and slope on the inner backend: no graph bookkeeping for these passes.
+    let y = tanh_from_exp(x.clone().without_autodiff());
     let slope = (y.clone() * y.clone()).neg().add_scalar(1.0);
-    // The value is y (x - x_const is exactly 0); the derivative with respect to x is 1 - y^2.
+    let (y, slope) = (y.autodiff(), slope.autodiff());
+    let x_const = x.clone().detach();
+    // The value is exactly y (x - x_const is exactly 0); the derivative with respect to x is
+    // 1 - y^2, which is 0, not NaN, where exp overflowed.
     y + (x - x_const) * slope
 }
 
@@ -55,6 +64,34 @@ mod tests {
                 "tanh({x}) = {y}, libm {}",
                 x.tanh()
             );
+        }
+    }
+
+    /// The path the networks take: tanh of a layer's pre-activation (not a leaf tensor), with
+    /// pre-activations far beyond exp's f32 range.
+    #[test]
+    fn gradient_through_a_network_is_finite_and_exact_at_large_pre_activations() {
+        use burn::module::Param;
+        use burn::nn::Linear;
+        let device = Device::flex().autodiff();
+        // One input, five units: pre-activations w * 1 + b = -60, -45, 0.3, 45, 60.
+        let w = [-60.0f32, -45.0, 0.3, 45.0, 60.0];
+        let layer = Linear {
+            weight: Param::from_tensor(Tensor::<2>::from_data(
+                TensorData::new(w.to_vec(), [1, 5]),
+                &device,
+            )),
+            bias: Some(Param::from_tensor(Tensor::<1>::zeros([5], &device))),
+        };
+        let x = Tensor::<2>::from_data(TensorData::new(vec![1.0f32], [1, 1]), &device);
+        let pre = layer.forward(x);
+        assert!(pre.is_tracked() && !pre.is_require_grad());
+        let grads = tanh(pre).sum().backward();
+        let g = crate::tensor::to_f32s(layer.weight.val().grad(&grads).expect("gradient"));
+        for (w, g) in w.iter().zip(g) {
+            let want = 1.0 - w.tanh().powi(2);
+            assert!(g.is_finite(), "d tanh({w}) is {g}");
+            assert!((g - want).abs() < 1e-6, "d tanh({w}) = {g}, want {want}");
         }
     }
 

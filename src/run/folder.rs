@@ -1,0 +1,187 @@
+//! The run folder itself: created atomically, locked while a process trains into it, and a
+//! `status.json` that says whether the run finished.
+
+use std::fs::File;
+use std::io::Write;
+use std::os::fd::AsRawFd;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::{CONFIG_FILE, write_durably};
+use crate::config::TrainConfig;
+use crate::error::TrainError;
+
+/// The lock file a training process holds (`flock`) for as long as it uses the folder.
+pub const LOCK_FILE: &str = ".lock";
+/// The run's state, for people and scripts.
+pub const STATUS_FILE: &str = "status.json";
+
+/// Where a run stands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RunState {
+    /// A process is training it, or was until it was killed (then the lock is free).
+    Running,
+    /// Stopped by a signal (Ctrl-C, SIGTERM, SIGHUP) after a checkpoint: resume it.
+    Stopped,
+    /// Stopped by an error; the last good checkpoint is kept: fix the cause and resume it.
+    Failed,
+    /// Trained for its `total_steps`.
+    Finished,
+}
+
+/// The content of `status.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunStatus {
+    /// Where the run stands.
+    pub state: RunState,
+    /// Iterations done at the latest checkpoint.
+    pub checkpoint_iteration: u64,
+    /// Env steps taken at the latest checkpoint.
+    pub checkpoint_env_steps: u64,
+    /// The run's `total_steps`.
+    pub total_steps: u64,
+    /// Why it stopped, or notes such as envs that started fresh episodes on a resume.
+    #[serde(default)]
+    pub notes: Vec<String>,
+}
+
+/// Reads `status.json` of a run folder, if it has one.
+pub fn read_status(dir: &Path) -> Option<RunStatus> {
+    let text = std::fs::read_to_string(dir.join(STATUS_FILE)).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+/// A run folder this process holds the lock of.
+pub struct RunFolder {
+    dir: PathBuf,
+    /// Held open: the `flock` lasts as long as the file is open (and ends if the process dies).
+    _lock: File,
+}
+
+fn io(what: &str, path: &Path, e: impl std::fmt::Display) -> TrainError {
+    TrainError::Io(format!("cannot {what} {}: {e}", path.display()))
+}
+
+impl RunFolder {
+    /// Takes `dir` for a new run: creates it (atomically: of two processes, one creates it),
+    /// or takes it if it exists and is empty; then locks it. Refuses a folder that holds
+    /// anything, or that another process holds.
+    pub fn create_new(dir: &Path) -> Result<Self, TrainError> {
+        if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
+            std::fs::create_dir_all(parent).map_err(|e| io("create", parent, e))?;
+        }
+        match std::fs::create_dir(dir) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && dir.is_dir() => {}
+            Err(e) => return Err(io("create the run folder", dir, e)),
+        }
+        let folder = Self::lock(dir)?;
+        let taken = std::fs::read_dir(dir)
+            .map_err(|e| io("read", dir, e))?
+            .flatten()
+            .any(|entry| entry.file_name() != LOCK_FILE);
+        if taken {
+            let what = if dir.join(CONFIG_FILE).exists() {
+                format!(
+                    "already holds a run; continue it with `critic --resume {}`, or choose \
+                     another --out folder (critic never overwrites a run)",
+                    dir.display()
+                )
+            } else {
+                "is not empty; choose another --out folder (critic never overwrites files)".into()
+            };
+            return Err(TrainError::Io(format!("{} {what}", dir.display())));
+        }
+        Ok(folder)
+    }
+
+    /// Takes the existing run folder `dir` (one with a `config.toml`) to continue it.
+    pub fn open(dir: &Path) -> Result<Self, TrainError> {
+        if !dir.join(CONFIG_FILE).is_file() {
+            return Err(TrainError::Io(format!(
+                "{} is not a run folder (it has no {CONFIG_FILE}); --resume takes a folder a \
+                 run was trained into",
+                dir.display()
+            )));
+        }
+        Self::lock(dir)
+    }
+
+    fn lock(dir: &Path) -> Result<Self, TrainError> {
+        let path = dir.join(LOCK_FILE);
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(|e| io("create the lock file", &path, e))?;
+        // SAFETY: flock on a file descriptor we own.
+        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+            let pid = std::fs::read_to_string(&path).unwrap_or_default();
+            return Err(TrainError::Io(format!(
+                "{} is in use by another critic process (pid {}); wait for it to finish or \
+                 stop it first",
+                dir.display(),
+                pid.trim()
+            )));
+        }
+        file.set_len(0)
+            .and_then(|()| write!(file, "{}", std::process::id()))
+            .map_err(|e| io("write", &path, e))?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            _lock: file,
+        })
+    }
+
+    /// The folder.
+    pub fn path(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Writes `status.json`.
+    pub fn write_status(&self, status: &RunStatus) -> Result<(), TrainError> {
+        let text = serde_json::to_string_pretty(status).expect("status serialises");
+        write_durably(&self.dir.join(STATUS_FILE), text.as_bytes())
+    }
+
+    /// Removes the folder if it holds nothing but the lock (a run that failed before writing
+    /// anything leaves no empty folder behind).
+    pub fn remove_if_unused(self) {
+        let unused = std::fs::read_dir(&self.dir)
+            .is_ok_and(|entries| entries.flatten().all(|e| e.file_name() == LOCK_FILE));
+        if unused {
+            let _ = std::fs::remove_file(self.dir.join(LOCK_FILE));
+            let _ = std::fs::remove_dir(&self.dir);
+        }
+    }
+}
+
+/// Creates a fresh run folder under `root` for `config` and returns it: `ALGO-ENV-seedSEED`
+/// (`vpg50-CartPole-v1-seed1`), with `-2`, `-3`, ... added when that is taken. Creation is
+/// atomic, so two processes started at once get two folders.
+pub fn create_fresh_run_dir(root: &Path, config: &TrainConfig) -> Result<PathBuf, TrainError> {
+    std::fs::create_dir_all(root).map_err(|e| io("create", root, e))?;
+    let base = format!(
+        "{}-{}-seed{}",
+        config.algo.label(),
+        critic_envs::resolve_id(&config.env),
+        config.seed
+    );
+    for k in 1u32.. {
+        let dir = if k == 1 {
+            root.join(&base)
+        } else {
+            root.join(format!("{base}-{k}"))
+        };
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(io("create the run folder", &dir, e)),
+        }
+    }
+    unreachable!("some suffix is free")
+}

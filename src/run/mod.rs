@@ -1,0 +1,367 @@
+//! A whole training run with a run folder: what the CLI does, callable from a library.
+//!
+//! The run folder holds:
+//! - `config.toml`: the resolved config, the run's identity (a resume must match it);
+//! - `spaces.json`: the observation and action spaces;
+//! - `progress.csv`: one row per iteration;
+//! - `learning_curve.svg`: training and evaluation returns against env steps;
+//! - `status.json`: `running`, `stopped`, `failed` or `finished`, with the latest checkpoint;
+//! - `checkpoints/NNNNNNNN/` and `checkpoints/latest`: the latest complete checkpoint (see
+//!   [`crate::checkpoint`]), written every `checkpoint_every` env steps, at the end, and when
+//!   the run is stopped;
+//! - `.lock`: held by the process that trains the run.
+//!
+//! [`run`] starts a run in a new folder; [`resume`] continues one from its latest checkpoint,
+//! exactly as the uninterrupted run would have gone on. A failure (a non-finite loss, an env
+//! error, a full disk) never replaces the last good checkpoint.
+
+mod folder;
+
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Instant;
+
+pub use folder::{
+    LOCK_FILE, RunFolder, RunState, RunStatus, STATUS_FILE, create_fresh_run_dir, read_status,
+};
+
+use crate::checkpoint::{self, CONFIG_FILE, write_durably};
+use crate::config::{TrainConfig, first_difference, value_of};
+use crate::error::TrainError;
+use crate::logger::{CsvLogger, read_column};
+use crate::plot::{Series, line_plot_svg};
+use crate::trainer::{IterationStats, Trainer};
+
+/// The CSV of a run folder.
+pub const PROGRESS_FILE: &str = "progress.csv";
+/// The learning-curve plot of a run folder.
+pub const CURVE_FILE: &str = "learning_curve.svg";
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSummary {
+    /// The run folder.
+    pub out_dir: std::path::PathBuf,
+    /// Iterations done.
+    pub iterations: u64,
+    /// Env steps taken.
+    pub env_steps: u64,
+    /// Whether the run was stopped before `total_steps`.
+    pub stopped_early: bool,
+    /// Mean return of the last (up to) 20 training episodes.
+    pub recent_return: Option<f64>,
+    /// Envs that started fresh episodes on resume because their state could not be restored.
+    pub fresh_envs: Vec<usize>,
+}
+
+/// Trains `config` into `out_dir`, a new folder (or an empty one). Calls `on_iteration` after
+/// each iteration; once `stop` is set, saves a checkpoint and returns with `stopped_early`.
+pub fn run(
+    config: &TrainConfig,
+    out_dir: &Path,
+    stop: &AtomicBool,
+    on_iteration: impl FnMut(&Trainer, &IterationStats),
+) -> Result<RunSummary, TrainError> {
+    config.validate()?;
+    let folder = RunFolder::create_new(out_dir)?;
+    let setup = (|| {
+        let trainer = make_trainer(config)?;
+        write_durably(&out_dir.join(CONFIG_FILE), config.to_toml().as_bytes())?;
+        let spaces = serde_json::to_string_pretty(&trainer.spaces()).expect("spaces serialise");
+        write_durably(&out_dir.join(checkpoint::SPACES_FILE), spaces.as_bytes())?;
+        let log = CsvLogger::create(&out_dir.join(PROGRESS_FILE))?;
+        Ok((trainer, log))
+    })();
+    let (trainer, log) = match setup {
+        Ok(x) => x,
+        Err(e) => {
+            if !out_dir.join(CONFIG_FILE).exists() {
+                folder.remove_if_unused();
+            }
+            return Err(e);
+        }
+    };
+    let session = Session {
+        folder,
+        trainer,
+        log,
+        saved_at: None,
+        fresh_envs: Vec::new(),
+        notes: Vec::new(),
+        wall_offset: 0.0,
+    };
+    session.train(stop, on_iteration)
+}
+
+/// Continues the run in `out_dir` from its latest checkpoint (from the start if it has none),
+/// with `config`, which must be the run's own config (`config.toml`) but for a larger
+/// `total_steps`, which extends the run. The resumed run gives the same `progress.csv` rows and
+/// the same networks as the uninterrupted run would have; envs whose state could not be saved
+/// start fresh episodes (a warning on stderr, a note in `status.json`).
+pub fn resume(
+    config: &TrainConfig,
+    out_dir: &Path,
+    stop: &AtomicBool,
+    on_iteration: impl FnMut(&Trainer, &IterationStats),
+) -> Result<RunSummary, TrainError> {
+    config.validate()?;
+    let folder = RunFolder::open(out_dir)?;
+    let saved = TrainConfig::load(&out_dir.join(CONFIG_FILE))?;
+    check_resume_config(out_dir, &saved, config)?;
+    let latest = checkpoint::latest(out_dir)?;
+    let done = latest
+        .as_deref()
+        .and_then(checkpoint::iteration_of)
+        .unwrap_or(0);
+    if done >= config.iterations() {
+        return Err(TrainError::Setup(format!(
+            "{} has finished: it trained its total_steps = {} ({done} iterations); pass \
+             --total-steps larger than {} to train it further",
+            out_dir.display(),
+            saved.total_steps,
+            saved.total_steps
+        )));
+    }
+    let mut trainer = make_trainer(config)?;
+    let mut notes = Vec::new();
+    let mut fresh_envs = Vec::new();
+    if let Some(dir) = &latest {
+        let report = trainer.restore(dir)?;
+        if !report.fresh_envs.is_empty() {
+            let note = format!(
+                "resumed at iteration {}: envs {:?} of `{}` cannot save their state, so they \
+                 started fresh episodes; the rest of the run is not the same as an \
+                 uninterrupted one",
+                report.iteration, report.fresh_envs, config.env
+            );
+            eprintln!("warning: {note}");
+            notes.push(note);
+            fresh_envs = report.fresh_envs;
+        }
+    }
+    let progress = out_dir.join(PROGRESS_FILE);
+    let (log, rows) = CsvLogger::resume(&progress, trainer.iterations_done())?;
+    if rows < trainer.iterations_done() {
+        let note = format!(
+            "progress.csv holds {rows} rows but the checkpoint is at iteration {} (rows were \
+             lost, by a power cut say); the missing rows cannot be restored",
+            trainer.iterations_done()
+        );
+        eprintln!("warning: {note}");
+        notes.push(note);
+    }
+    let wall_offset = read_column(&progress, "wall_seconds")
+        .ok()
+        .and_then(|c| c.last().map(|(_, w)| *w))
+        .unwrap_or(0.0);
+    if config.total_steps != saved.total_steps {
+        write_durably(&out_dir.join(CONFIG_FILE), config.to_toml().as_bytes())?;
+    }
+    let session = Session {
+        folder,
+        saved_at: latest.as_ref().map(|_| trainer.iterations_done()),
+        trainer,
+        log,
+        fresh_envs,
+        notes,
+        wall_offset,
+    };
+    session.train(stop, on_iteration)
+}
+
+/// An error unless `asked` is `saved` but for a `total_steps` at least as large.
+fn check_resume_config(
+    dir: &Path,
+    saved: &TrainConfig,
+    asked: &TrainConfig,
+) -> Result<(), TrainError> {
+    if let Some(key) = first_difference(saved, asked, &["total_steps"]) {
+        return Err(TrainError::Setup(format!(
+            "cannot resume {}: `{key}` differs (the run has {}, this asks for {}); \
+             config.toml is the run's identity, so start a new run (another --out) to change it",
+            dir.display(),
+            value_of(saved, &key),
+            value_of(asked, &key)
+        )));
+    }
+    if asked.total_steps < saved.total_steps {
+        return Err(TrainError::Setup(format!(
+            "cannot resume {} with total_steps = {}: the run's total_steps is {}; a resume can \
+             only extend a run",
+            dir.display(),
+            asked.total_steps,
+            saved.total_steps
+        )));
+    }
+    Ok(())
+}
+
+/// The trainer of `config`, on its envs, with an evaluation env.
+fn make_trainer(config: &TrainConfig) -> Result<Trainer, TrainError> {
+    let envs = critic_envs::make_vec(&config.env, config.num_envs)?;
+    let eval_env = critic_envs::make(&config.env)?;
+    Ok(Trainer::new(config.clone(), envs, config.device.device())?.with_eval_env(eval_env))
+}
+
+/// A run folder being trained into.
+struct Session {
+    folder: RunFolder,
+    trainer: Trainer,
+    log: CsvLogger,
+    /// The iteration of the latest checkpoint, if there is one.
+    saved_at: Option<u64>,
+    fresh_envs: Vec<usize>,
+    notes: Vec<String>,
+    /// Wall seconds of the run before this session (a resumed run continues the column).
+    wall_offset: f64,
+}
+
+impl Session {
+    fn train(
+        mut self,
+        stop: &AtomicBool,
+        mut on_iteration: impl FnMut(&Trainer, &IterationStats),
+    ) -> Result<RunSummary, TrainError> {
+        let result = self.train_loop(stop, &mut on_iteration);
+        let state = match &result {
+            Ok(true) => RunState::Stopped,
+            Ok(false) => RunState::Finished,
+            Err(e) => {
+                self.notes.push(format!("failed: {e}"));
+                RunState::Failed
+            }
+        };
+        // Best effort on a failure (the disk may be full): the error below says what is saved.
+        let status = self.write_status(state);
+        let stopped_early = match result {
+            Ok(stopped) => {
+                status?;
+                stopped
+            }
+            Err(e) => return Err(self.with_what_is_saved(e)),
+        };
+        Ok(RunSummary {
+            out_dir: self.folder.path().to_path_buf(),
+            iterations: self.trainer.iterations_done(),
+            env_steps: self.trainer.env_steps(),
+            stopped_early,
+            recent_return: self.trainer.recent_return(),
+            fresh_envs: self.fresh_envs,
+        })
+    }
+
+    /// Trains to the end or until `stop`; returns whether it was stopped.
+    fn train_loop(
+        &mut self,
+        stop: &AtomicBool,
+        on_iteration: &mut impl FnMut(&Trainer, &IterationStats),
+    ) -> Result<bool, TrainError> {
+        self.write_status(RunState::Running)?;
+        let start = Instant::now();
+        let config = self.trainer.config().clone();
+        let mut stopped = false;
+        while !self.trainer.is_done() {
+            if stop.load(Ordering::SeqCst) {
+                stopped = true;
+                break;
+            }
+            let stats = self.trainer.iteration()?;
+            self.log
+                .write(&stats, self.wall_offset + start.elapsed().as_secs_f64())?;
+            crate::fault::point("iteration-logged");
+            if crate::trainer::crossed(
+                stats.env_steps,
+                config.batch_size() as u64,
+                config.checkpoint_every,
+            ) {
+                self.checkpoint()?;
+            }
+            on_iteration(&self.trainer, &stats);
+        }
+        if self.saved_at != Some(self.trainer.iterations_done()) {
+            self.checkpoint()?;
+        }
+        Ok(stopped)
+    }
+
+    /// Commits a checkpoint of the trainer as it stands, with the rows and plot it covers.
+    fn checkpoint(&mut self) -> Result<(), TrainError> {
+        self.log.sync()?;
+        let dir = self.folder.path();
+        checkpoint::commit(dir, self.trainer.iterations_done(), |tmp| {
+            self.trainer.save_checkpoint(tmp)
+        })?;
+        self.saved_at = Some(self.trainer.iterations_done());
+        save_curve(dir, self.trainer.config())?;
+        self.write_status(RunState::Running)
+    }
+
+    fn write_status(&self, state: RunState) -> Result<(), TrainError> {
+        let (iteration, env_steps) = match self.saved_at {
+            Some(i) if i == self.trainer.iterations_done() => (i, self.trainer.env_steps()),
+            Some(i) => (i, i * self.trainer.config().batch_size() as u64),
+            None => (0, 0),
+        };
+        self.folder.write_status(&RunStatus {
+            state,
+            checkpoint_iteration: iteration,
+            checkpoint_env_steps: env_steps,
+            total_steps: self.trainer.config().total_steps,
+            notes: self.notes.clone(),
+        })
+    }
+
+    /// `e`, with a sentence on what the run folder holds now.
+    fn with_what_is_saved(&self, e: TrainError) -> TrainError {
+        let dir = self.folder.path();
+        let on_disk = match self.saved_at {
+            Some(i) => format!(
+                "The latest complete checkpoint in {} is at iteration {i} ({} env steps); \
+                 `critic --resume {}` continues from it once the cause is fixed.",
+                dir.display(),
+                i * self.trainer.config().batch_size() as u64,
+                dir.display()
+            ),
+            None => format!(
+                "{} has no checkpoint yet; `critic --resume {}` starts the run again.",
+                dir.display(),
+                dir.display()
+            ),
+        };
+        TrainError::Run {
+            error: Box::new(e),
+            on_disk,
+        }
+    }
+}
+
+/// Draws `learning_curve.svg` from the run's `progress.csv`.
+fn save_curve(dir: &Path, config: &TrainConfig) -> Result<(), TrainError> {
+    let csv = dir.join(PROGRESS_FILE);
+    let train = read_column(&csv, "episode_return")?;
+    let eval = read_column(&csv, "eval_return")?;
+    let title = format!(
+        "{} on {} (seed {})",
+        config.algo.label(),
+        config.env,
+        config.seed
+    );
+    let svg = line_plot_svg(
+        &title,
+        "env steps",
+        "episode return",
+        &[
+            Series {
+                label: "training episodes (mean per iteration)",
+                color: "#1f77b4",
+                points: &train,
+            },
+            Series {
+                label: "deterministic evaluation",
+                color: "#d62728",
+                points: &eval,
+            },
+        ],
+    );
+    write_durably(&dir.join(CURVE_FILE), svg.as_bytes())
+}
