@@ -8,7 +8,7 @@
 //!
 //! ```no_run
 //! use critic::{Algo, TrainConfig, Trainer, Vpg};
-//! use critic::envs::{make_vec, wrappers::ClipAction};
+//! use critic::envs::make_vec;
 //!
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let config = TrainConfig {
@@ -17,14 +17,19 @@
 //!     total_steps: 200_000,
 //!     ..TrainConfig::preset("vpg", "Pendulum-v1")?
 //! };
-//! let envs = make_vec(&config.env, config.num_envs)?;
-//! let eval = Box::new(ClipAction::new(critic::envs::make(&config.env)?));
+//! let envs = make_vec(&config.env, config.num_envs)?; // or VecEnv::new(your envs), no wrappers
+//! let eval = critic::envs::make(&config.env)?; // a Box<dyn Env>; evaluation clips actions itself
 //! let mut trainer = Trainer::new(config, envs, burn::tensor::Device::flex())?.with_eval_env(eval);
 //! trainer.train(|stats| println!("{} steps: {:?}", stats.env_steps, stats.episode_return))?;
-//! trainer.save_checkpoint(std::path::Path::new("my-run"))?;
+//! // A complete, self-contained checkpoint; `Trainer::restore` continues from it exactly.
+//! trainer.save_checkpoint(std::path::Path::new("my-checkpoint"))?;
 //! # Ok(())
 //! # }
 //! ```
+//!
+//! [`run()`] does what the `critic` command does (a run folder with `progress.csv`, crash-safe
+//! checkpoints, `status.json` and a learning curve), and [`resume()`] continues such a run folder
+//! from its latest checkpoint, bit for bit, as `critic --resume` does.
 #![warn(missing_docs)]
 
 pub mod algo;

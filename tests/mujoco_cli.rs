@@ -60,3 +60,87 @@ fn a_missing_venv_says_what_to_run() {
         "{stderr}"
     );
 }
+
+/// A Hopper-v5 run killed mid-way and resumed is the uninterrupted run, to the byte: the MuJoCo
+/// envs' physics, `np_random` and time-limit counters are restored exactly.
+#[test]
+fn a_killed_hopper_run_resumes_exactly() {
+    use std::os::unix::process::ExitStatusExt;
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("hopper.toml");
+    std::fs::write(
+        &cfg,
+        "env = \"Hopper\"\nnum_envs = 4\nnum_steps = 64\ntotal_steps = 1536\n\
+         checkpoint_every = 512\neval_every = 768\neval_episodes = 1\n\
+         [algo]\nname = \"vpg\"\nvalue_steps = 3\n",
+    )
+    .unwrap();
+    let critic = |args: &[&std::ffi::OsStr], fault: Option<&str>| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_critic"));
+        cmd.args(args).current_dir(env!("CARGO_MANIFEST_DIR"));
+        match fault {
+            Some(f) => cmd.env(critic::fault::FAULT_ENV_VAR, f),
+            None => cmd.env_remove(critic::fault::FAULT_ENV_VAR),
+        };
+        cmd.output().unwrap()
+    };
+    let (whole, parts) = (dir.path().join("whole"), dir.path().join("parts"));
+    let out = critic(
+        &[
+            "--config".as_ref(),
+            cfg.as_os_str(),
+            "--out".as_ref(),
+            whole.as_os_str(),
+        ],
+        None,
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = critic(
+        &[
+            "--config".as_ref(),
+            cfg.as_os_str(),
+            "--out".as_ref(),
+            parts.as_os_str(),
+        ],
+        Some("iteration-logged:3"),
+    );
+    assert_eq!(
+        out.status.signal(),
+        Some(9),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = critic(&["--resume".as_ref(), parts.as_os_str()], None);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("fresh episodes"), "{stderr}");
+
+    let rows = |run: &std::path::Path| -> Vec<String> {
+        std::fs::read_to_string(run.join("progress.csv"))
+            .unwrap()
+            .lines()
+            .map(|l| l.split(',').take(19).collect::<Vec<_>>().join(","))
+            .collect()
+    };
+    assert_eq!(rows(&whole), rows(&parts));
+    let latest = |run: &std::path::Path| critic::checkpoint::latest(run).unwrap().unwrap();
+    for file in [
+        "actor.bpk",
+        "critic.bpk",
+        "actor_adam.bpk",
+        "critic_adam.bpk",
+        "envs.json",
+        "trainer.json",
+        "normalizer.json",
+    ] {
+        assert!(
+            std::fs::read(latest(&whole).join(file)).unwrap()
+                == std::fs::read(latest(&parts).join(file)).unwrap(),
+            "{file} differs"
+        );
+    }
+}

@@ -140,8 +140,23 @@ impl GymEnv {
                 setup::SETUP_HINT
             ))
         })?;
+        // `module:Env-v0` ids (Gymnasium's way to name an env a module registers on import):
+        // `gymnasium.spec` does not import the module, so import it here.
+        let (module, name) = match id.split_once(':') {
+            Some((module, name)) => (Some(module), name),
+            None => (None, id),
+        };
+        if let Some(module) = module {
+            py.import(module).map_err(|e| {
+                EnvError::Python(format!(
+                    "cannot import `{module}`, the module part of env id `{id}`: {} (is its \
+                     folder on PYTHONPATH?)",
+                    describe_py_err(py, &e)
+                ))
+            })?;
+        }
         let spec = gym
-            .call_method1("spec", (id,))
+            .call_method1("spec", (name,))
             .map_err(|e| make_error(py, &gym, id, &e))?;
         let entry_point: String = spec
             .getattr("entry_point")
@@ -151,7 +166,7 @@ impl GymEnv {
             setup::check_mujoco(py, id)?;
         }
         let env = gym
-            .call_method1("make", (id,))
+            .call_method1("make", (name,))
             .map_err(|e| make_error(py, &gym, id, &e))?;
         let env_spec = env
             .getattr("spec")
