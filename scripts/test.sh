@@ -3,8 +3,10 @@
 #
 # Installs what the tests need first (the Python venv of requirements.txt, for the Gymnasium and
 # MuJoCo tests), then builds and tests everything in release: the training tests need optimised
-# code, and one profile means one build of Burn. Finally checks that a build without the
-# `gymnasium` feature still compiles and trains on a pure-Rust env.
+# code, and one profile means one build of Burn. Then runs the env crate's tests that only exist
+# without the `gymnasium` feature (tests/gymnasium_disabled.rs: Gymnasium names give
+# "feature off", native envs still work), builds the benches, and finally checks that a critic
+# built without the feature still compiles, trains on a pure-Rust env and refuses a MuJoCo one.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -12,6 +14,8 @@ bash scripts/setup-python.sh
 export CRITIC_VENV="$PWD/.venv"
 
 cargo test --release --workspace
+# This file is compiled out when the feature is on, so the workspace run above skips it.
+cargo test --release -p critic-envs --no-default-features --test gymnasium_disabled
 cargo build --release --workspace --benches
 
 # Without Python support (this replaces target/release/critic; the next cargo test relinks it).
