@@ -218,10 +218,7 @@ fn main() -> Result<()> {
         critic::run(&config, &out, &stop, on_iteration)
     };
     bar.finish_and_clear();
-    let summary = match summary {
-        Ok(summary) => summary,
-        Err(e) => return Err(e.into()),
-    };
+    let summary = summary?;
     let ret = summary
         .recent_return
         .map_or("no episode finished".into(), |r| format!("{r:.2}"));

@@ -109,6 +109,14 @@ pub fn resume(
     let saved = TrainConfig::load(&out_dir.join(CONFIG_FILE))?;
     check_resume_config(out_dir, &saved, config)?;
     let latest = checkpoint::latest(out_dir)?;
+    if latest.is_none() && out_dir.join(checkpoint::ACTOR_FILE).exists() {
+        return Err(TrainError::Setup(format!(
+            "{} was written by an older critic that saved no resume state (networks at the \
+             top of the folder, no checkpoints/); it cannot be resumed, and is left as it is \
+             (--evaluate still reads it)",
+            out_dir.display()
+        )));
+    }
     let done = latest
         .as_deref()
         .and_then(checkpoint::iteration_of)
