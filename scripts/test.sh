@@ -21,9 +21,10 @@ cargo build --release --workspace --benches
 # Without Python support (this replaces target/release/critic; the next cargo test relinks it).
 cargo build --release --no-default-features
 out=$(mktemp -d)
-./target/release/critic --algo vpg --value-steps 5 --env CartPole-v1 --total-steps 4096 --out "$out/run"
+bin="${CARGO_TARGET_DIR:-target}/release/critic"
+"$bin" --algo vpg --value-steps 5 --env CartPole-v1 --total-steps 4096 --out "$out/run"
 test -s "$out/run/progress.csv"
-if msg=$(./target/release/critic --env Walker2d --total-steps 10 --out "$out/w" 2>&1); then
+if msg=$("$bin" --env Walker2d --total-steps 10 --out "$out/w" 2>&1); then
   echo "a build without the gymnasium feature trained on Walker2d" >&2
   exit 1
 fi

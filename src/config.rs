@@ -72,6 +72,9 @@ pub struct TrainConfig {
     pub eval_max_episode_steps: usize,
     /// Save a checkpoint after every this many env steps (0: only at the end).
     pub checkpoint_every: u64,
+    /// Write a TensorBoard event file into the run folder (every `progress.csv` column as a
+    /// scalar against env steps, and this config as text).
+    pub tensorboard: bool,
     /// Backend to compute on.
     pub device: Backend,
     /// Threads for the CPU backend's kernels (0: one per core; at most
@@ -104,6 +107,7 @@ impl Default for TrainConfig {
             eval_episodes: 5,
             eval_max_episode_steps: 0,
             checkpoint_every: 100_000,
+            tensorboard: true,
             device: Backend::Flex,
             cpu_threads: 1,
         }
@@ -532,6 +536,7 @@ mod tests {
                 log_std_init in -10.0f64..=2.0,
                 every in (0u64..1u64 << 40, 1usize..20, 0usize..100_000, 0u64..1u64 << 40),
                 cpu_threads in 0usize..=MAX_CPU_THREADS,
+                tensorboard: bool,
             ) {
                 let c = TrainConfig {
                     env: "CartPole-v1".into(),
@@ -554,6 +559,7 @@ mod tests {
                     eval_episodes: every.1,
                     eval_max_episode_steps: every.2,
                     checkpoint_every: every.3,
+                    tensorboard,
                     device: Backend::Flex,
                     cpu_threads,
                 };

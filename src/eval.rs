@@ -12,6 +12,8 @@ use crate::tensor::rows_to_tensor;
 pub struct EvalStats {
     /// Mean undiscounted return.
     pub mean_return: f64,
+    /// Standard deviation of the returns over the episodes.
+    pub std_return: f64,
     /// Mean episode length.
     pub mean_length: f64,
     /// Mean value-estimation error at the start state, `eta(s0) = sum_t gamma^t r_t - V(s0)`.
@@ -48,7 +50,7 @@ pub fn evaluate(
         gamma,
         max_steps,
     } = settings;
-    let (mut ret_sum, mut len_sum, mut err_sum) = (0.0, 0.0, 0.0);
+    let (mut returns, mut len_sum, mut err_sum) = (Vec::with_capacity(episodes), 0.0, 0.0);
     let to_tensor = |mut obs: Vec<f64>| {
         if let Some(n) = normalizer {
             n.normalize(&mut obs);
@@ -78,13 +80,21 @@ pub fn evaluate(
             }
             obs = to_tensor(step.obs);
         }
-        ret_sum += ret;
+        returns.push(ret);
         len_sum += len as f64;
         err_sum += disc - v0;
     }
     let n = episodes.max(1) as f64;
+    let mean_return = returns.iter().sum::<f64>() / n;
+    let std_return = (returns
+        .iter()
+        .map(|r| (r - mean_return).powi(2))
+        .sum::<f64>()
+        / n)
+        .sqrt();
     Ok(EvalStats {
-        mean_return: ret_sum / n,
+        mean_return,
+        std_return,
         mean_length: len_sum / n,
         value_error: err_sum / n,
     })

@@ -145,36 +145,56 @@ impl CsvLogger {
 
     /// Appends the row of one iteration; `wall_seconds` is the time since the run started.
     pub fn write(&mut self, s: &IterationStats, wall_seconds: f64) -> Result<(), TrainError> {
-        let u = &s.update;
-        let e = s.eval.as_ref();
-        let fields = [
-            s.iteration.to_string(),
-            s.env_steps.to_string(),
-            s.episodes.to_string(),
-            opt(s.episode_return),
-            opt(s.episode_length),
-            num(u.policy_loss),
-            num(u.value_loss_before),
-            num(u.value_loss_after),
-            opt(s.explained_variance),
-            num(u.entropy),
-            num(u.approx_kl),
-            num(u.ratio_max),
-            num(u.ratio_min),
-            opt(u.clip_fraction),
-            num(u.policy_grad_norm),
-            num(u.value_grad_norm),
-            opt(e.map(|e| e.mean_return)),
-            opt(e.map(|e| e.mean_length)),
-            opt(e.map(|e| e.value_error)),
-            format!("{:.1}", s.steps_per_second),
-            format!("{:.4}", s.rollout_seconds),
-            format!("{:.4}", s.update_seconds),
-            format!("{wall_seconds:.2}"),
-        ];
-        debug_assert_eq!(fields.len(), COLUMNS.len());
+        self.write_row(&row(s, wall_seconds))
+    }
+
+    /// Appends a row made by [`row`].
+    pub fn write_row(&mut self, fields: &[String]) -> Result<(), TrainError> {
         self.line(&fields.join(","))
     }
+}
+
+/// The fields of one iteration's row, in [`COLUMNS`] order; `wall_seconds` is the time since
+/// the run started. Unmeasured and non-finite values are empty fields.
+pub fn row(s: &IterationStats, wall_seconds: f64) -> Vec<String> {
+    let u = &s.update;
+    let e = s.eval.as_ref();
+    let fields = [
+        s.iteration.to_string(),
+        s.env_steps.to_string(),
+        s.episodes.to_string(),
+        opt(s.episode_return),
+        opt(s.episode_length),
+        num(u.policy_loss),
+        num(u.value_loss_before),
+        num(u.value_loss_after),
+        opt(s.explained_variance),
+        num(u.entropy),
+        num(u.approx_kl),
+        num(u.ratio_max),
+        num(u.ratio_min),
+        opt(u.clip_fraction),
+        num(u.policy_grad_norm),
+        num(u.value_grad_norm),
+        opt(e.map(|e| e.mean_return)),
+        opt(e.map(|e| e.mean_length)),
+        opt(e.map(|e| e.value_error)),
+        format!("{:.1}", s.steps_per_second),
+        format!("{:.4}", s.rollout_seconds),
+        format!("{:.4}", s.update_seconds),
+        format!("{wall_seconds:.2}"),
+    ];
+    debug_assert_eq!(fields.len(), COLUMNS.len());
+    fields.to_vec()
+}
+
+/// The measured numbers of a row made by [`row`], by column.
+pub fn numbers(fields: &[String]) -> Vec<(&'static str, f64)> {
+    COLUMNS
+        .iter()
+        .zip(fields)
+        .filter_map(|(c, f)| f.parse::<f64>().ok().map(|v| (*c, v)))
+        .collect()
 }
 
 /// The values of one column of a `progress.csv`, as `(env_steps, value)` for the rows where the

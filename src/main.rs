@@ -231,13 +231,48 @@ fn main() -> Result<()> {
         );
         std::process::exit(130);
     }
+    print_summary(&summary, &ret);
+    Ok(())
+}
+
+/// The report of a finished run: results, speed, and where its files are.
+fn print_summary(summary: &critic::RunSummary, recent_return: &str) {
+    let dir = &summary.out_dir;
     println!(
-        "done after {} env steps ({} iterations): recent return {ret}; run folder {}",
+        "done after {} env steps ({} iterations) in {:.0} s ({:.0} env steps/s); run folder {}",
         summary.env_steps,
         summary.iterations,
-        summary.out_dir.display()
+        summary.wall_seconds,
+        summary.steps_per_second,
+        dir.display()
     );
-    Ok(())
+    match &summary.last_eval {
+        Some(e) => println!(
+            "  final evaluation: return {:.2} +- {:.2}, length {:.1}, value error {:.2}; recent training return {recent_return}",
+            e.mean_return, e.std_return, e.mean_length, e.value_error
+        ),
+        None => {
+            println!("  recent training return {recent_return} (no evaluation: eval_every = 0)")
+        }
+    }
+    println!(
+        "  learning curve {}",
+        dir.join(critic::run::CURVE_FILE).display()
+    );
+    if let Some(events) = &summary.event_file {
+        println!(
+            "  TensorBoard    {} (tensorboard --logdir {})",
+            events.display(),
+            dir.parent().unwrap_or(dir).display()
+        );
+    }
+    if let Some(checkpoint) = &summary.checkpoint {
+        println!(
+            "  checkpoint     {} (critic --evaluate {})",
+            checkpoint.display(),
+            dir.display()
+        );
+    }
 }
 
 /// Starts Python when `env` is not a native env. A native env needs no Python, so a
@@ -284,10 +319,11 @@ fn evaluate_run(dir: &std::path::Path, cli: &Cli) -> Result<()> {
     };
     let stats = policy.evaluate(env.as_mut(), settings)?;
     println!(
-        "{} on {}: mean return {:.2}, mean length {:.1}, value error {:.2} over {} episodes (seeds {seed}..; checkpoint {})",
+        "{} on {}: mean return {:.2} +- {:.2}, mean length {:.1}, value error {:.2} over {} episodes (seeds {seed}..; checkpoint {})",
         config.algo.label(),
         env_name,
         stats.mean_return,
+        stats.std_return,
         stats.mean_length,
         stats.value_error,
         cli.episodes,

@@ -16,6 +16,7 @@
 //! error, a full disk) never replaces the last good checkpoint.
 
 mod folder;
+pub mod tensorboard;
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -28,9 +29,11 @@ pub use folder::{
 use crate::checkpoint::{self, CONFIG_FILE, write_durably};
 use crate::config::{TrainConfig, first_difference, value_of};
 use crate::error::TrainError;
-use crate::logger::{CsvLogger, read_column};
+use crate::eval::EvalStats;
+use crate::logger::{CsvLogger, numbers, read_column, row};
 use crate::plot::{Series, line_plot_svg};
 use crate::trainer::{IterationStats, Trainer};
+use tensorboard::EventWriter;
 
 /// The CSV of a run folder.
 pub const PROGRESS_FILE: &str = "progress.csv";
@@ -52,6 +55,16 @@ pub struct RunSummary {
     pub recent_return: Option<f64>,
     /// Envs that started fresh episodes on resume because their state could not be restored.
     pub fresh_envs: Vec<usize>,
+    /// The last evaluation of this session, if any.
+    pub last_eval: Option<EvalStats>,
+    /// Seconds this session trained.
+    pub wall_seconds: f64,
+    /// Env steps per second over this session (rollout, update, evaluation, checkpoints).
+    pub steps_per_second: f64,
+    /// The latest checkpoint.
+    pub checkpoint: Option<std::path::PathBuf>,
+    /// The TensorBoard event file, if the run writes one.
+    pub event_file: Option<std::path::PathBuf>,
 }
 
 /// Trains `config` into `out_dir`, a new folder (or an empty one). Calls `on_iteration` after
@@ -70,9 +83,13 @@ pub fn run(
         let spaces = serde_json::to_string_pretty(&trainer.spaces()).expect("spaces serialise");
         write_durably(&out_dir.join(checkpoint::SPACES_FILE), spaces.as_bytes())?;
         let log = CsvLogger::create(&out_dir.join(PROGRESS_FILE))?;
-        Ok((trainer, log))
+        let events = config
+            .tensorboard
+            .then(|| EventWriter::create(out_dir, &config.to_toml()))
+            .transpose()?;
+        Ok((trainer, log, events))
     })();
-    let (trainer, log) = match setup {
+    let (trainer, log, events) = match setup {
         Ok(x) => x,
         Err(e) => {
             if !out_dir.join(CONFIG_FILE).exists() {
@@ -85,10 +102,14 @@ pub fn run(
         folder,
         trainer,
         log,
+        events,
         saved_at: None,
         fresh_envs: Vec::new(),
         notes: Vec::new(),
         wall_offset: 0.0,
+        last_eval: None,
+        seconds: 0.0,
+        steps: 0,
     };
     session.train(stop, on_iteration)
 }
@@ -165,14 +186,22 @@ pub fn resume(
     if config.total_steps != saved.total_steps {
         write_durably(&out_dir.join(CONFIG_FILE), config.to_toml().as_bytes())?;
     }
+    let events = config
+        .tensorboard
+        .then(|| EventWriter::resume(out_dir, trainer.env_steps(), &config.to_toml()))
+        .transpose()?;
     let session = Session {
         folder,
         saved_at: latest.as_ref().map(|_| trainer.iterations_done()),
         trainer,
         log,
+        events,
         fresh_envs,
         notes,
         wall_offset,
+        last_eval: None,
+        seconds: 0.0,
+        steps: 0,
     };
     session.train(stop, on_iteration)
 }
@@ -216,6 +245,12 @@ struct Session {
     folder: RunFolder,
     trainer: Trainer,
     log: CsvLogger,
+    events: Option<EventWriter>,
+    /// The last evaluation of this session.
+    last_eval: Option<EvalStats>,
+    /// Seconds and env steps of this session.
+    seconds: f64,
+    steps: u64,
     /// The iteration of the latest checkpoint, if there is one.
     saved_at: Option<u64>,
     fresh_envs: Vec<usize>,
@@ -255,6 +290,11 @@ impl Session {
             stopped_early,
             recent_return: self.trainer.recent_return(),
             fresh_envs: self.fresh_envs,
+            last_eval: self.last_eval,
+            wall_seconds: self.seconds,
+            steps_per_second: self.steps as f64 / self.seconds.max(1e-9),
+            checkpoint: checkpoint::latest(self.folder.path()).ok().flatten(),
+            event_file: self.events.as_ref().map(|e| e.path().to_path_buf()),
         })
     }
 
@@ -274,8 +314,16 @@ impl Session {
                 break;
             }
             let stats = self.trainer.iteration()?;
-            self.log
-                .write(&stats, self.wall_offset + start.elapsed().as_secs_f64())?;
+            let fields = row(&stats, self.wall_offset + start.elapsed().as_secs_f64());
+            self.log.write_row(&fields)?;
+            if let Some(events) = &mut self.events {
+                events.write_scalars(stats.env_steps, &numbers(&fields))?;
+            }
+            self.steps += config.batch_size() as u64;
+            self.seconds = start.elapsed().as_secs_f64();
+            if stats.eval.is_some() {
+                self.last_eval = stats.eval.clone();
+            }
             crate::fault::point("iteration-logged");
             if crate::trainer::crossed(
                 stats.env_steps,
@@ -289,12 +337,16 @@ impl Session {
         if self.saved_at != Some(self.trainer.iterations_done()) {
             self.checkpoint()?;
         }
+        self.seconds = start.elapsed().as_secs_f64();
         Ok(stopped)
     }
 
     /// Commits a checkpoint of the trainer as it stands, with the rows and plot it covers.
     fn checkpoint(&mut self) -> Result<(), TrainError> {
         self.log.sync()?;
+        if let Some(events) = &mut self.events {
+            events.sync()?;
+        }
         let dir = self.folder.path();
         checkpoint::commit(dir, self.trainer.iterations_done(), |tmp| {
             self.trainer.save_checkpoint(tmp)
