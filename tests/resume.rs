@@ -374,6 +374,21 @@ fn resume_refuses_what_it_cannot_do_with_clear_errors() {
     assert!(err.contains("in use by another critic process"), "{err}");
     drop(held);
 
+    // A damaged checkpoint: the error names the file, and the run is left as it was.
+    let latest = critic::checkpoint::latest(&run).unwrap().unwrap();
+    for file in ["actor_adam.bpk", "trainer.json", "envs.json", "critic.bpk"] {
+        let path = latest.join(file);
+        let good = std::fs::read(&path).unwrap();
+        for bad in [&good[..good.len() / 2], &[][..]] {
+            std::fs::write(&path, bad).unwrap();
+            let out = critic_cli(&["--resume", r, "--total-steps", "9999"], None);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(1), "{file}: {err}");
+            assert!(err.contains(file), "{file}: {err}");
+        }
+        std::fs::write(&path, good).unwrap();
+    }
+
     // Nothing was changed by the refused attempts.
     assert_eq!(rows(&run).len(), 3);
     assert_eq!(TrainConfig::load(&run.join("config.toml")).unwrap(), config);
