@@ -7,16 +7,37 @@
 # without the `gymnasium` feature (tests/gymnasium_disabled.rs: Gymnasium names give
 # "feature off", native envs still work), builds the benches, and finally checks that a critic
 # built without the feature still compiles, trains on a pure-Rust env and refuses a MuJoCo one.
+#
+# The other Burn backends are built in, once, in the same target folder: `ndarray` and `wgpu`
+# are tested (wgpu on Mesa's software Vulkan driver, installed here when missing and the machine
+# allows it; otherwise its tests print SKIPPED with the reason), and `cuda` is type-checked
+# (DOCS_RS=1 keeps CubeCL's build script from downloading LLVM).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 bash scripts/setup-python.sh
 export CRITIC_VENV="$PWD/.venv"
 
-cargo test --release --workspace
+# Mesa's Vulkan driver (device "llvmpipe") for the wgpu tests on a machine without a GPU.
+if ! ls /usr/share/vulkan/icd.d/lvp_icd.*.json >/dev/null 2>&1; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "test.sh: installing mesa-vulkan-drivers for the wgpu tests"
+    apt-get install -y --no-install-recommends mesa-vulkan-drivers >/dev/null 2>&1 \
+      || { apt-get update >/dev/null 2>&1 \
+           && apt-get install -y --no-install-recommends mesa-vulkan-drivers >/dev/null 2>&1; } \
+      || echo "test.sh: could not install mesa-vulkan-drivers; the wgpu tests will be skipped"
+  else
+    echo "test.sh: no Vulkan driver and no root/apt-get to install mesa-vulkan-drivers;" \
+      "the wgpu tests will be skipped"
+  fi
+fi
+
+features="ndarray,wgpu"
+cargo test --release --workspace --features "$features"
+DOCS_RS=1 cargo check --release -p critic --features cuda
 # This file is compiled out when the feature is on, so the workspace run above skips it.
 cargo test --release -p critic-envs --no-default-features --test gymnasium_disabled
-cargo build --release --workspace --benches
+cargo build --release --workspace --benches --features "$features"
 
 # Without Python support (this replaces target/release/critic; the next cargo test relinks it).
 cargo build --release --no-default-features

@@ -298,6 +298,9 @@ impl TrainConfig {
                     .into(),
             );
         }
+        self.device
+            .check_compiled()
+            .map_err(|e| ConfigError::Invalid(e.to_string()))?;
         self.algo
             .validate(self.batch_size())
             .map_err(ConfigError::Invalid)

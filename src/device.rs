@@ -3,38 +3,277 @@
 //! In Burn 0.22 a [`Device`] chooses the backend at run time, so a backend is a setting of the
 //! run, not a type parameter. critic trains on the device's autodiff form and rolls out on the
 //! plain one.
+//!
+//! | name | backend | cargo feature |
+//! |---|---|---|
+//! | `flex` (or `cpu`) | Burn's pure-Rust CPU backend (SIMD, rayon) | always on |
+//! | `ndarray` | burn-ndarray (CPU; deprecated upstream in favour of flex) | `ndarray` |
+//! | `wgpu`, `wgpu:cpu`, `wgpu:N` | wgpu: the best adapter, a CPU adapter (Mesa's llvmpipe), or discrete GPU `N` | `wgpu` |
+//! | `cuda`, `cuda:N` | CUDA device 0 or `N` | `cuda` |
+//!
+//! Every build accepts every name; a backend that was not compiled in is refused at start-up
+//! with the feature to rebuild with, and one that has no device at run time (no Vulkan adapter,
+//! no NVIDIA driver) is refused at start-up too ([`Backend::open`]), never at the first tensor
+//! operation. Burn's `fusion` and `autotune` stay off: runs must repeat bit for bit.
+
+use std::fmt;
 
 use burn::tensor::Device;
 use serde::{Deserialize, Serialize};
 
-/// The backends critic can run on.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+/// A backend and device critic can run on (see the module docs for the names).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(try_from = "String", into = "String")]
 pub enum Backend {
-    /// Burn's pure-Rust `flex` CPU backend (SIMD, rayon).
+    /// Burn's pure-Rust `flex` CPU backend.
     #[default]
     Flex,
+    /// burn-ndarray (CPU).
+    NdArray,
+    /// wgpu on the given adapter.
+    Wgpu(WgpuAdapter),
+    /// CUDA device `index`.
+    Cuda(usize),
+}
+
+/// Which wgpu adapter to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum WgpuAdapter {
+    /// The best adapter wgpu finds (`wgpu`).
+    Default,
+    /// A CPU adapter such as Mesa's llvmpipe (`wgpu:cpu`).
+    Cpu,
+    /// Discrete GPU `N` (`wgpu:N`).
+    Discrete(usize),
+}
+
+impl fmt::Display for Backend {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Backend::Flex => write!(f, "flex"),
+            Backend::NdArray => write!(f, "ndarray"),
+            Backend::Wgpu(WgpuAdapter::Default) => write!(f, "wgpu"),
+            Backend::Wgpu(WgpuAdapter::Cpu) => write!(f, "wgpu:cpu"),
+            Backend::Wgpu(WgpuAdapter::Discrete(n)) => write!(f, "wgpu:{n}"),
+            Backend::Cuda(0) => write!(f, "cuda"),
+            Backend::Cuda(n) => write!(f, "cuda:{n}"),
+        }
+    }
+}
+
+impl From<Backend> for String {
+    fn from(b: Backend) -> Self {
+        b.to_string()
+    }
+}
+
+impl TryFrom<String> for Backend {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        Backend::parse(&s)
+    }
+}
+
+/// Why a backend cannot be used.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum BackendError {
+    /// The backend's cargo feature is off in this build.
+    #[error("device `{device}`: critic was built without the `{feature}` feature; rebuild with `--features {feature}`")]
+    NotCompiled {
+        /// The device asked for.
+        device: String,
+        /// The feature that provides it.
+        feature: &'static str,
+    },
+    /// The backend is compiled in but has no usable device on this machine.
+    #[error("device `{device}` is not available on this machine: {reason}; {fix}")]
+    Unavailable {
+        /// The device asked for.
+        device: String,
+        /// What went wrong.
+        reason: String,
+        /// What to install or choose instead.
+        fix: &'static str,
+    },
 }
 
 impl Backend {
-    /// Names accepted on the command line and in config files.
-    pub const NAMES: [&'static str; 1] = ["flex"];
+    /// Names accepted on the command line and in config files (`N` is a device index).
+    pub const NAMES: [&'static str; 7] = [
+        "flex", "cpu", "ndarray", "wgpu", "wgpu:cpu", "wgpu:N", "cuda[:N]",
+    ];
 
-    /// The plain (no-autodiff) device of this backend.
-    pub fn device(self) -> Device {
+    /// Parses a backend name: `flex`, `cpu`, `ndarray`, `wgpu`, `wgpu:cpu`, `wgpu:N`, `cuda`,
+    /// `cuda:N`.
+    pub fn parse(name: &str) -> Result<Self, String> {
+        let index = |s: &str| s.parse::<usize>().ok();
+        Ok(match name.split_once(':') {
+            None => match name {
+                "flex" | "cpu" => Backend::Flex,
+                "ndarray" => Backend::NdArray,
+                "wgpu" => Backend::Wgpu(WgpuAdapter::Default),
+                "cuda" => Backend::Cuda(0),
+                _ => return Err(unknown(name)),
+            },
+            Some(("wgpu", "cpu")) => Backend::Wgpu(WgpuAdapter::Cpu),
+            Some(("wgpu", n)) if index(n).is_some() => {
+                Backend::Wgpu(WgpuAdapter::Discrete(index(n).unwrap_or(0)))
+            }
+            Some(("cuda", n)) if index(n).is_some() => Backend::Cuda(index(n).unwrap_or(0)),
+            _ => return Err(unknown(name)),
+        })
+    }
+
+    /// The cargo feature that compiles this backend in (`None` for flex, always there).
+    pub fn feature(&self) -> Option<&'static str> {
         match self {
-            Backend::Flex => Device::flex(),
+            Backend::Flex => None,
+            Backend::NdArray => Some("ndarray"),
+            Backend::Wgpu(_) => Some("wgpu"),
+            Backend::Cuda(_) => Some("cuda"),
         }
     }
 
-    /// Parses a backend name.
-    pub fn parse(name: &str) -> Result<Self, String> {
-        match name {
-            "flex" | "cpu" => Ok(Backend::Flex),
-            other => Err(format!(
-                "unknown device `{other}`; known devices: {}",
-                Self::NAMES.join(", ")
-            )),
+    /// Whether this build has the backend.
+    pub fn is_compiled(&self) -> bool {
+        match self {
+            Backend::Flex => true,
+            Backend::NdArray => cfg!(feature = "ndarray"),
+            Backend::Wgpu(_) => cfg!(feature = "wgpu"),
+            Backend::Cuda(_) => cfg!(feature = "cuda"),
         }
+    }
+
+    /// An error unless this build has the backend.
+    pub fn check_compiled(&self) -> Result<(), BackendError> {
+        match self.feature() {
+            Some(feature) if !self.is_compiled() => Err(BackendError::NotCompiled {
+                device: self.to_string(),
+                feature,
+            }),
+            _ => Ok(()),
+        }
+    }
+
+    /// The plain (no-autodiff) device of this backend; lazy: nothing is opened yet (see
+    /// [`Backend::open`]).
+    pub fn device(&self) -> Result<Device, BackendError> {
+        self.check_compiled()?;
+        Ok(match *self {
+            Backend::Flex => Device::flex(),
+            #[cfg(feature = "ndarray")]
+            #[allow(deprecated)]
+            Backend::NdArray => Device::ndarray(),
+            #[cfg(feature = "wgpu")]
+            Backend::Wgpu(adapter) => {
+                use burn::tensor::DeviceKind;
+                Device::wgpu(match adapter {
+                    WgpuAdapter::Default => DeviceKind::DefaultDevice,
+                    WgpuAdapter::Cpu => DeviceKind::Cpu,
+                    WgpuAdapter::Discrete(n) => DeviceKind::DiscreteGpu(n),
+                })
+            }
+            #[cfg(feature = "cuda")]
+            Backend::Cuda(n) => Device::cuda(n),
+            #[allow(unreachable_patterns)]
+            _ => unreachable!("check_compiled refused {self}"),
+        })
+    }
+
+    /// The device, opened and checked with a small computation, so that a backend without a
+    /// device on this machine is refused here with what to install, not later mid-run.
+    pub fn open(&self) -> Result<Device, BackendError> {
+        let device = self.device()?;
+        if *self == Backend::Flex {
+            return Ok(device);
+        }
+        let probe = device.clone();
+        let result = std::panic::catch_unwind(move || {
+            let t = burn::tensor::Tensor::<1>::from_floats([1.0, 2.0, 3.0], &probe);
+            t.sum().into_scalar::<f32>()
+        });
+        // A panic inside the backend has printed its message already; say what it means.
+        match result {
+            Ok(v) if v == 6.0 => Ok(device),
+            Ok(v) => Err(self.unavailable(format!("a test sum gave {v}, not 6"))),
+            Err(panic) => {
+                let reason = panic
+                    .downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                    .unwrap_or_else(|| "the backend failed to start".into());
+                Err(self.unavailable(reason))
+            }
+        }
+    }
+
+    fn unavailable(&self, reason: String) -> BackendError {
+        let fix = match self {
+            Backend::Wgpu(_) => {
+                "install a GPU driver with Vulkan support, or Mesa's software Vulkan driver for \
+                 the CPU (`apt-get install mesa-vulkan-drivers`, device \"llvmpipe\", then \
+                 `--device wgpu:cpu`)"
+            }
+            Backend::Cuda(_) => {
+                "install the NVIDIA driver and the CUDA toolkit, check `nvidia-smi`, or choose \
+                 another device (`--device flex`)"
+            }
+            _ => "choose another device (`--device flex`)",
+        };
+        BackendError::Unavailable {
+            device: self.to_string(),
+            reason: reason.lines().next().unwrap_or_default().to_string(),
+            fix,
+        }
+    }
+
+    /// Whether tensors of this device compute on flex, where critic's own tanh is faster than
+    /// Burn's (see [`crate::nn::fast_tanh`]).
+    pub fn is_flex(device: &Device) -> bool {
+        *device == Device::flex()
+    }
+}
+
+fn unknown(name: &str) -> String {
+    format!(
+        "unknown device `{name}`; known devices: flex (or cpu), ndarray, wgpu, wgpu:cpu, wgpu:N, \
+         cuda, cuda:N"
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_parse_and_print_back() {
+        for name in ["flex", "ndarray", "wgpu", "wgpu:cpu", "wgpu:2", "cuda", "cuda:3"] {
+            assert_eq!(Backend::parse(name).unwrap().to_string(), name);
+        }
+        assert_eq!(Backend::parse("cpu").unwrap(), Backend::Flex);
+        for bad in ["tpu", "wgpu:x", "cuda:", "flex:1", ""] {
+            let err = Backend::parse(bad).unwrap_err();
+            assert!(err.contains("known devices"), "{err}");
+        }
+    }
+
+    #[test]
+    fn a_backend_not_compiled_in_names_its_feature() {
+        for b in [
+            Backend::NdArray,
+            Backend::Wgpu(WgpuAdapter::Cpu),
+            Backend::Cuda(0),
+        ] {
+            if !b.is_compiled() {
+                let err = b.device().unwrap_err().to_string();
+                let feature = b.feature().unwrap();
+                assert!(
+                    err.contains(&format!("built without the `{feature}` feature"))
+                        && err.contains(&format!("--features {feature}")),
+                    "{err}"
+                );
+            }
+        }
+        assert!(Backend::Flex.open().is_ok());
     }
 }

@@ -44,8 +44,9 @@ struct Cli {
     /// than the run's, extend it). Other flags must agree with the run's config.toml.
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["evaluate", "print_config"])]
     resume: Option<PathBuf>,
-    /// Backend to compute on.
-    #[arg(long, value_parser = Backend::NAMES)]
+    /// Backend to compute on: flex (default; or cpu), ndarray, wgpu, wgpu:cpu, wgpu:N, cuda,
+    /// cuda:N (the last ones need their cargo feature).
+    #[arg(long, value_name = "DEVICE")]
     device: Option<String>,
     /// The Python venv holding gymnasium[mujoco] (default: $CRITIC_VENV, $VIRTUAL_ENV, or a
     /// `.venv` in this folder or above it).
@@ -308,7 +309,11 @@ fn evaluate_run(dir: &std::path::Path, cli: &Cli) -> Result<()> {
         .with_context(|| format!("{} does not look like a run folder", dir.display()))?;
     let env_name = cli.env.clone().unwrap_or(config.env.clone());
     start_python_if_needed(&env_name, cli.python_venv.as_deref())?;
-    let policy = critic::Policy::load(dir, &config.device.device())?;
+    let device = match &cli.device {
+        Some(d) => Backend::parse(d).map_err(anyhow::Error::msg)?,
+        None => config.device,
+    };
+    let policy = critic::Policy::load(dir, &device.open()?)?;
     let mut env = critic::envs::make(&env_name)?;
     let seed = cli.seed.unwrap_or(config.seed.wrapping_add(2_000_003));
     let settings = critic::eval::EvalSettings {

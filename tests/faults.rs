@@ -222,7 +222,7 @@ fn evaluation_episodes_are_capped() {
         // The raw env has no time limit: its episodes never end on their own.
         let eval = Box::new(critic::envs::classic::Pendulum::new());
         let mut trainer =
-            critic::Trainer::new(config.clone(), envs, critic::device::Backend::Flex.device())
+            critic::Trainer::new(config.clone(), envs, critic::device::Backend::Flex.device().unwrap())
                 .unwrap()
                 .with_eval_env(eval);
         let stats = trainer.iteration().unwrap();
@@ -282,7 +282,7 @@ fn a_full_disk_or_a_read_only_folder_fails_cleanly_and_a_copy_resumes() {
         .filter(|n| n.contains("partial"))
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
-    let device = critic::device::Backend::Flex.device();
+    let device = critic::device::Backend::Flex.device().unwrap();
     critic::Policy::load(&copy, &device).expect("the last good checkpoint loads");
 
     // On a disk with room, the copy resumes into the same run as an uninterrupted one.
@@ -387,7 +387,7 @@ mod gymnasium {
             let latest = critic::checkpoint::latest(&run).unwrap().unwrap();
             assert_eq!(critic::checkpoint::iteration_of(&latest), Some(9));
             let policy =
-                critic::Policy::load(&run, &critic::device::Backend::Flex.device()).unwrap();
+                critic::Policy::load(&run, &critic::device::Backend::Flex.device().unwrap()).unwrap();
             assert!(policy.value(&[0.1, 0.2, 0.3]).unwrap().is_finite());
             assert_eq!(
                 critic::run::read_status(&run).unwrap().state,

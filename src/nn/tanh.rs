@@ -31,6 +31,11 @@ fn tanh_from_exp<const D: usize>(x: Tensor<D>) -> Tensor<D> {
 /// # Shapes
 /// Any; the output has the input's shape.
 pub fn tanh<const D: usize>(x: Tensor<D>) -> Tensor<D> {
+    // The exp formula only pays on flex, whose own tanh is scalar libm; GPU backends and
+    // ndarray have a fast tanh with its exact derivative built in.
+    if !crate::device::Backend::is_flex(&x.device()) {
+        return x.tanh();
+    }
     if !x.is_tracked() {
         return tanh_from_exp(x);
     }

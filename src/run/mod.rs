@@ -237,7 +237,11 @@ fn check_resume_config(
 fn make_trainer(config: &TrainConfig) -> Result<Trainer, TrainError> {
     let envs = critic_envs::make_vec(&config.env, config.num_envs)?;
     let eval_env = critic_envs::make(&config.env)?;
-    Ok(Trainer::new(config.clone(), envs, config.device.device())?.with_eval_env(eval_env))
+    let device = config
+        .device
+        .open()
+        .map_err(|e| TrainError::Setup(e.to_string()))?;
+    Ok(Trainer::new(config.clone(), envs, device)?.with_eval_env(eval_env))
 }
 
 /// A run folder being trained into.

@@ -1,0 +1,167 @@
+//! Other Burn backends through the same code path: ndarray learns CartPole as flex does; wgpu
+//! (on Mesa's software Vulkan driver when there is no GPU) trains, repeats itself bit for bit,
+//! and its checkpoints evaluate on flex with the same actions.
+//!
+//! Each test needs its cargo feature (`--features ndarray,wgpu`; `scripts/test.sh` builds
+//! them). The wgpu tests print `SKIPPED` with the reason when the machine has no Vulkan
+//! adapter (`apt-get install mesa-vulkan-drivers` gives one).
+#![allow(unused)]
+
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+
+use critic::TrainConfig;
+use critic::device::Backend;
+use critic::logger::{COLUMNS, TIMING_COLUMNS};
+
+/// The rows of `progress.csv` without the timing columns.
+fn rows(run: &Path) -> Vec<String> {
+    let keep: Vec<usize> = COLUMNS
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| !TIMING_COLUMNS.contains(c))
+        .map(|(i, _)| i)
+        .collect();
+    std::fs::read_to_string(run.join("progress.csv"))
+        .unwrap()
+        .lines()
+        .map(|line| {
+            let fields: Vec<&str> = line.split(',').collect();
+            keep.iter().map(|&i| fields[i]).collect::<Vec<_>>().join(",")
+        })
+        .collect()
+}
+
+#[test]
+fn a_build_without_a_backend_refuses_it_by_name() {
+    let c = TrainConfig {
+        device: Backend::Cuda(0),
+        ..TrainConfig::default()
+    };
+    if !cfg!(feature = "cuda") {
+        let err = c.validate().unwrap_err().to_string();
+        assert!(
+            err.contains("built without the `cuda` feature; rebuild with `--features cuda`"),
+            "{err}"
+        );
+    }
+    let text = TrainConfig {
+        device: Backend::parse("wgpu:cpu").unwrap(),
+        ..TrainConfig::default()
+    }
+    .to_toml();
+    assert!(text.contains("device = \"wgpu:cpu\""), "{text}");
+}
+
+#[cfg(feature = "ndarray")]
+#[test]
+fn ndarray_vpg_50_balances_cartpole_like_flex() {
+    let mut config = TrainConfig::preset("vpg", "CartPole-v1").unwrap();
+    config.device = Backend::NdArray;
+    let envs = critic::envs::make_vec(&config.env, config.num_envs).unwrap();
+    let eval = critic::envs::make(&config.env).unwrap();
+    let device = config.device.open().unwrap();
+    let mut trainer = critic::Trainer::new(config, envs, device)
+        .unwrap()
+        .with_eval_env(eval);
+    let mut last_eval = None;
+    trainer
+        .train(|s| {
+            if let Some(e) = &s.eval {
+                last_eval = Some(e.mean_return);
+            }
+        })
+        .unwrap();
+    let (recent, eval) = (trainer.recent_return().unwrap(), last_eval.unwrap());
+    // The threshold of tests/learning.rs's flex test.
+    assert!(
+        recent >= 475.0 && eval >= 475.0,
+        "recent return {recent}, eval {eval}"
+    );
+}
+
+#[cfg(feature = "wgpu")]
+mod wgpu {
+    use super::*;
+    use critic::device::WgpuAdapter;
+    use critic::{ActMode, Policy};
+    use rand::SeedableRng;
+
+    const WGPU: Backend = Backend::Wgpu(WgpuAdapter::Cpu);
+
+    /// Whether the wgpu CPU adapter opens; prints why not.
+    fn available(test: &str) -> bool {
+        match WGPU.open() {
+            Ok(_) => true,
+            Err(e) => {
+                println!("SKIPPED {test}: {e}");
+                false
+            }
+        }
+    }
+
+    fn short(env: &str) -> TrainConfig {
+        let mut c = TrainConfig::preset("vpg", env).unwrap();
+        c.algo = critic::Algo::Vpg(critic::Vpg { value_steps: 5 });
+        c.num_envs = 4;
+        c.num_steps = 32;
+        c.total_steps = 3 * c.batch_size() as u64;
+        c.eval_every = c.total_steps;
+        c.eval_episodes = 1;
+        c.device = WGPU;
+        c
+    }
+
+    #[test]
+    fn wgpu_trains_and_repeats_itself_bit_for_bit() {
+        if !available("wgpu_trains_and_repeats_itself_bit_for_bit") {
+            return;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let config = short("CartPole-v1");
+        let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+        for out in [&a, &b] {
+            let s = critic::run(&config, out, &AtomicBool::new(false), |_, _| {}).unwrap();
+            assert_eq!(s.iterations, 3);
+        }
+        assert_eq!(rows(&a), rows(&b), "two wgpu runs with one seed differ");
+        assert_eq!(rows(&a).len(), 4);
+    }
+
+    #[test]
+    fn a_wgpu_checkpoint_acts_the_same_on_flex() {
+        if !available("a_wgpu_checkpoint_acts_the_same_on_flex") {
+            return;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().join("run");
+        critic::run(&short("Pendulum-v1"), &run, &AtomicBool::new(false), |_, _| {}).unwrap();
+        let on_wgpu = Policy::load(&run, &WGPU.open().unwrap()).unwrap();
+        let on_flex = Policy::load(&run, &Backend::Flex.device().unwrap()).unwrap();
+        let mut env = critic::envs::make("Pendulum-v1").unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        for seed in 0..5 {
+            let obs = env.reset(Some(seed)).unwrap().obs;
+            let (a, b) = (
+                on_wgpu.act(&obs, ActMode::Deterministic, &mut rng).unwrap(),
+                on_flex.act(&obs, ActMode::Deterministic, &mut rng).unwrap(),
+            );
+            match (a, b) {
+                (critic::envs::Action::Box(a), critic::envs::Action::Box(b)) => {
+                    for (x, y) in a.iter().zip(&b) {
+                        assert!((x - y).abs() < 1e-4, "wgpu {x} vs flex {y}");
+                    }
+                }
+                other => panic!("Pendulum acts in a Box: {other:?}"),
+            }
+            let (v, w) = (on_wgpu.value(&obs).unwrap(), on_flex.value(&obs).unwrap());
+            assert!((v - w).abs() < 1e-4 * v.abs().max(1.0), "values {v} vs {w}");
+        }
+        // The CLI evaluates the wgpu run on flex.
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_critic"))
+            .args(["--evaluate", run.to_str().unwrap(), "--device", "flex", "--episodes", "1"])
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+}
