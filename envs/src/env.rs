@@ -67,6 +67,35 @@ impl Step {
     }
 }
 
+/// An RGB picture of an env's state, for videos (see [`Env::render`] and [`crate::video`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Frame {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `width * height` RGB8 pixels, row-major, top row first: pixel `(x, y)` is at
+    /// `3 * (y * width + x)`.
+    pub rgb: Vec<u8>,
+}
+
+impl Frame {
+    /// The RGB value of pixel `(x, y)` (`y = 0` is the top row).
+    ///
+    /// # Panics
+    /// If `(x, y)` lies outside the frame.
+    pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
+        assert!(
+            x < self.width && y < self.height,
+            "pixel ({x}, {y}) outside a {}x{} frame",
+            self.width,
+            self.height
+        );
+        let i = 3 * (y as usize * self.width as usize + x as usize);
+        [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
+    }
+}
+
 /// An environment with Gymnasium's semantics.
 ///
 /// Envs are `Send` so a vector of them can move between threads; they are stepped from one
@@ -110,6 +139,16 @@ pub trait Env: Send {
         Ok(None)
     }
 
+    /// An RGB picture of the current state, for videos: `None` when the env cannot render.
+    ///
+    /// `CartPole-v1` and `Pendulum-v1` draw themselves in pure Rust; Gymnasium envs render
+    /// when made with [`crate::gymnasium::GymEnv::make_for_render`] (or
+    /// [`crate::make_for_render`]). Rendering never changes the env's dynamics or RNG.
+    /// Wrappers forward it.
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        Ok(None)
+    }
+
     /// Restores a state from [`Env::save_state`] of an env made the same way: afterwards the env
     /// steps and resets (`reset(None)` included) exactly as the saved one would have. Errors
     /// (never panics) on a state that does not fit this env.
@@ -149,5 +188,8 @@ impl<E: Env + ?Sized> Env for Box<E> {
     }
     fn load_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
         (**self).load_state(state)
+    }
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        (**self).render()
     }
 }

@@ -9,6 +9,8 @@
 //! - Observations are flat `f64` vectors (MuJoCo observations are `float64`), row-major.
 //! - [`VecEnv`] steps N envs, resets each one as soon as its episode ends, and hands back the
 //!   episode's final observation so a learner can bootstrap a truncation.
+//! - [`Env::render`] gives an RGB [`Frame`] of the current state; [`video`] records episodes
+//!   and writes them as GIFs.
 #![warn(missing_docs)]
 
 mod checker;
@@ -19,16 +21,19 @@ mod error;
 pub mod gymnasium;
 mod normalize;
 mod registry;
+mod render;
 mod space;
 mod vec_env;
+pub mod video;
 pub mod wrappers;
 
 pub use checker::check_env;
-pub use env::{Action, Env, EnvState, EpisodeStats, Info, Reset, Step};
+pub use env::{Action, Env, EnvState, EpisodeStats, Frame, Info, Reset, Step};
 pub use error::EnvError;
 pub use normalize::{ObsNormalizer, RunningMeanStd};
 pub use registry::{
-    EnvSpec, MUJOCO_SHORT_NAMES, NATIVE_ENVS, is_native, known_env_ids, make, make_vec, resolve_id,
+    EnvSpec, MUJOCO_SHORT_NAMES, NATIVE_ENVS, is_native, known_env_ids, make, make_for_render,
+    make_vec, resolve_id,
 };
 pub use space::{BoxSpace, Space};
 pub use vec_env::{VecEnv, VecEnvState, VecStep, check_observation, check_step, env_seeds};

@@ -86,9 +86,31 @@ pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
     make_gymnasium(id)
 }
 
+/// Makes the env `name` as [`make`] does, but ready to [`Env::render`]: Gymnasium envs are made
+/// with `render_mode="rgb_array"` ([`crate::gymnasium::GymEnv::make_for_render`]). Native envs
+/// are the same as [`make`]'s (those that draw themselves always can). Rendering Gymnasium envs
+/// costs time, so train with [`make`] and record videos with this.
+pub fn make_for_render(name: &str) -> Result<Box<dyn Env>, EnvError> {
+    let id = resolve_id(name);
+    if is_native(id) {
+        return make(id);
+    }
+    make_gymnasium_for_render(id)
+}
+
 #[cfg(feature = "gymnasium")]
 fn make_gymnasium(id: &str) -> Result<Box<dyn Env>, EnvError> {
     Ok(Box::new(crate::gymnasium::GymEnv::make(id)?))
+}
+
+#[cfg(feature = "gymnasium")]
+fn make_gymnasium_for_render(id: &str) -> Result<Box<dyn Env>, EnvError> {
+    Ok(Box::new(crate::gymnasium::GymEnv::make_for_render(id)?))
+}
+
+#[cfg(not(feature = "gymnasium"))]
+fn make_gymnasium_for_render(id: &str) -> Result<Box<dyn Env>, EnvError> {
+    make_gymnasium(id)
 }
 
 #[cfg(not(feature = "gymnasium"))]

@@ -5,7 +5,8 @@ use rand::RngExt;
 use super::{
     Episode, check_state_len, discrete_action, load_classic, save_classic, to_f32_precision,
 };
-use crate::{Action, BoxSpace, Env, EnvError, EnvState, Info, Reset, Space, Step};
+use crate::render::Canvas;
+use crate::{Action, BoxSpace, Env, EnvError, EnvState, Frame, Info, Reset, Space, Step};
 
 const GRAVITY: f64 = 9.8;
 const MASS_CART: f64 = 1.0;
@@ -22,6 +23,56 @@ fn theta_threshold() -> f64 {
     12.0 * 2.0 * std::f64::consts::PI / 360.0
 }
 
+/// Size of [`Env::render`]'s pictures: Gymnasium's 600x400 at half scale.
+pub const CARTPOLE_RENDER_SIZE: (u32, u32) = (300, 200);
+/// Colour of the pole in [`Env::render`]'s pictures (Gymnasium's).
+pub const CARTPOLE_POLE_COLOR: [u8; 3] = [202, 152, 101];
+
+/// Gymnasium's `CartPoleEnv.render` picture at half scale: white background, a black track
+/// line, the black cart at `x`, the pole tilted by `theta` (to the right for `theta > 0`) and
+/// its blue-grey axle.
+fn draw(state: &[f64; 4]) -> Frame {
+    // Gymnasium's geometry in its 600x400 pixels, scaled to the picture.
+    let (width, height) = CARTPOLE_RENDER_SIZE;
+    let k = width as f64 / 600.0;
+    let scale = 600.0 / (X_THRESHOLD * 2.0) * k;
+    let pole_width = 10.0 * k;
+    let pole_len = scale * (2.0 * LENGTH);
+    let (cart_width, cart_height) = (50.0 * k, 30.0 * k);
+    let axle_offset = cart_height / 4.0;
+    let cart_x = state[0] * scale + width as f64 / 2.0;
+    let cart_y = 100.0 * k;
+
+    let black = [0, 0, 0];
+    let mut canvas = Canvas::new(width, height, [255, 255, 255]);
+    canvas.fill_rect(
+        cart_x - cart_width / 2.0,
+        cart_x + cart_width / 2.0,
+        cart_y - cart_height / 2.0,
+        cart_y + cart_height / 2.0,
+        black,
+    );
+    // The pole stands along +y; pygame's `rotate_rad(-theta)` tilts it right for theta > 0.
+    canvas.fill_rotated_rect(
+        (
+            -pole_width / 2.0,
+            pole_width / 2.0,
+            -pole_width / 2.0,
+            pole_len - pole_width / 2.0,
+        ),
+        -state[2],
+        (cart_x, cart_y + axle_offset),
+        CARTPOLE_POLE_COLOR,
+    );
+    canvas.fill_circle(
+        (cart_x, cart_y + axle_offset),
+        pole_width / 2.0,
+        [129, 132, 203],
+    );
+    canvas.hline(cart_y, black);
+    canvas.into_frame()
+}
+
 /// A pole hinged on a cart that is pushed left or right: Gymnasium's `CartPole-v1`.
 ///
 /// - Observation `[x, x_dot, theta, theta_dot]` (`f32` precision), in
@@ -31,6 +82,7 @@ fn theta_threshold() -> f64 {
 /// - Terminates when `|x| > 2.4` or `|theta| > 12°`; stepping after that returns
 ///   [`EnvError::NeedsReset`] (Gymnasium warns and returns reward 0).
 /// - Initial state uniform in `[-0.05, 0.05)^4`; explicit Euler integration with `tau = 0.02`.
+/// - [`Env::render`] draws Gymnasium's picture at half its size ([`CARTPOLE_RENDER_SIZE`]).
 #[derive(Clone, Debug)]
 pub struct CartPole {
     state: [f64; 4],
@@ -143,6 +195,10 @@ impl Env for CartPole {
             truncated: false,
             info: Info::default(),
         })
+    }
+
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        Ok(Some(draw(&self.state)))
     }
 
     fn save_state(&self) -> Result<Option<EnvState>, EnvError> {

@@ -53,9 +53,9 @@ mod mountain_car_continuous;
 mod pendulum;
 
 pub use acrobot::Acrobot;
-pub use cartpole::CartPole;
+pub use cartpole::{CARTPOLE_POLE_COLOR, CARTPOLE_RENDER_SIZE, CartPole};
 pub use mountain_car_continuous::MountainCarContinuous;
-pub use pendulum::Pendulum;
+pub use pendulum::{PENDULUM_RENDER_SIZE, Pendulum};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;

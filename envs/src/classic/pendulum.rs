@@ -5,7 +5,8 @@ use std::f64::consts::PI;
 use rand::RngExt;
 
 use super::{Episode, box_action, check_state_len, load_classic, save_classic, to_f32_precision};
-use crate::{Action, BoxSpace, Env, EnvError, EnvState, Info, Reset, Space, Step};
+use crate::render::Canvas;
+use crate::{Action, BoxSpace, Env, EnvError, EnvState, Frame, Info, Reset, Space, Step};
 
 const MAX_SPEED: f64 = 8.0;
 const MAX_TORQUE: f64 = 2.0;
@@ -19,6 +20,37 @@ fn angle_normalize(x: f64) -> f64 {
     (x + PI).rem_euclid(2.0 * PI) - PI
 }
 
+/// Size of [`Env::render`]'s pictures: Gymnasium's 500x500 at half scale.
+pub const PENDULUM_RENDER_SIZE: (u32, u32) = (250, 250);
+
+/// Gymnasium's `PendulumEnv.render` picture at half scale, without its torque arrow: white
+/// background, the red rod from the centre at angle `theta` (`theta = 0` points up, positive
+/// angles turn counter-clockwise), rounded ends and the black axle.
+fn draw(theta: f64) -> Frame {
+    let (width, height) = PENDULUM_RENDER_SIZE;
+    let bound = 2.2;
+    let scale = width as f64 / (bound * 2.0);
+    let offset = (width / 2) as f64;
+    let rod_length = L * scale;
+    let rod_width = 0.2 * scale;
+    let red = [204, 77, 77];
+    let angle = theta + PI / 2.0;
+
+    let mut canvas = Canvas::new(width, height, [255, 255, 255]);
+    canvas.fill_rotated_rect(
+        (0.0, rod_length, -rod_width / 2.0, rod_width / 2.0),
+        angle,
+        (offset, offset),
+        red,
+    );
+    canvas.fill_circle((offset, offset), rod_width / 2.0, red);
+    let (sin, cos) = angle.sin_cos();
+    let rod_end = (rod_length * cos + offset, rod_length * sin + offset);
+    canvas.fill_circle(rod_end, rod_width / 2.0, red);
+    canvas.fill_circle((offset, offset), 0.05 * scale, [0, 0, 0]);
+    canvas.into_frame()
+}
+
 /// A pendulum to swing up and hold upright with a bounded torque: Gymnasium's `Pendulum-v1`
 /// (default `g = 10`).
 ///
@@ -28,6 +60,8 @@ fn angle_normalize(x: f64) -> f64 {
 /// - Reward `-(angle_normalize(theta)^2 + 0.1 theta_dot^2 + 0.001 u^2)` on the state before the
 ///   step and the clipped torque `u`. Never terminates (the registry truncates at 200 steps).
 /// - Initial state: `theta` uniform in `[-pi, pi)`, `theta_dot` uniform in `[-1, 1)`.
+/// - [`Env::render`] draws Gymnasium's picture at half its size ([`PENDULUM_RENDER_SIZE`]),
+///   without the torque arrow.
 #[derive(Clone, Debug)]
 pub struct Pendulum {
     state: [f64; 2],
@@ -123,6 +157,10 @@ impl Env for Pendulum {
             truncated: false,
             info: Info::default(),
         })
+    }
+
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        Ok(Some(draw(self.state[0])))
     }
 
     fn save_state(&self) -> Result<Option<EnvState>, EnvError> {

@@ -1,6 +1,6 @@
 //! Conversions between Gymnasium's Python objects and critic's types.
 
-use numpy::{PyArray1, PyArrayDyn, PyArrayMethods};
+use numpy::{PyArray1, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{IntoPyDict, PyBool, PyDict, PyFloat, PyInt, PyString, PyTuple};
@@ -109,6 +109,40 @@ pub(crate) fn read_f64s(obj: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
     Ok(r.as_slice()
         .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?
         .to_vec())
+}
+
+/// An `env.render()` picture (a numpy `uint8` array of shape `(height, width, 3)`, any strides)
+/// as a [`crate::Frame`]; `Err` says what was wrong with it.
+pub(crate) fn read_rgb_frame(obj: &Bound<'_, PyAny>) -> Result<crate::Frame, String> {
+    let py = obj.py();
+    let describe = |e: PyErr| describe_py_err(py, &e);
+    if obj.is_none() {
+        return Err("render() returned None".into());
+    }
+    let array = numpy_module(py)
+        .and_then(|np| np.getattr("ascontiguousarray"))
+        .and_then(|f| f.call1((obj,)))
+        .map_err(describe)?;
+    let a = array.cast::<PyArrayDyn<u8>>().map_err(|_| {
+        let dtype = array
+            .getattr("dtype")
+            .map(|d| d.to_string())
+            .unwrap_or_else(|_| "?".into());
+        format!("render() returned an array of dtype {dtype}, not uint8")
+    })?;
+    let r = a.try_readonly().map_err(|e| e.to_string())?;
+    let shape = r.shape().to_vec();
+    let (&[height, width, 3], Ok(rgb)) = (shape.as_slice(), r.as_slice()) else {
+        return Err(format!(
+            "render() returned an array of shape {shape:?}, not (height, width, 3)"
+        ));
+    };
+    let side = |v: usize| u32::try_from(v).map_err(|_| format!("a picture {v} pixels wide"));
+    Ok(crate::Frame {
+        width: side(width)?,
+        height: side(height)?,
+        rgb: rgb.to_vec(),
+    })
 }
 
 /// A Gymnasium space as a critic [`Space`], with the float type of a Box; `what` and `id` name

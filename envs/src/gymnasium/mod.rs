@@ -51,8 +51,10 @@ pub use setup::{
     python_info, python_setup,
 };
 
-use crate::{Action, Env, EnvError, EnvState, Reset, Space, Step};
-use convert::{FloatDtype, action_to_py, describe_py_err, other, read_f64s, read_info};
+use crate::{Action, Env, EnvError, EnvState, Frame, Reset, Space, Step};
+use convert::{
+    FloatDtype, action_to_py, describe_py_err, other, read_f64s, read_info, read_rgb_frame,
+};
 
 /// [`Python::attach`], keeping this thread's Python thread state alive afterwards.
 ///
@@ -100,6 +102,10 @@ pub struct GymEnv {
     max_episode_steps: Option<usize>,
     /// Why the env cannot step now, if it cannot.
     blocked: Option<&'static str>,
+    /// `env.render`, for an env made with `render_mode="rgb_array"`.
+    render_fn: Option<Py<PyAny>>,
+    /// One of Gymnasium's MuJoCo envs (rendering needs OpenGL).
+    is_mujoco: bool,
 }
 
 impl fmt::Debug for GymEnv {
@@ -109,6 +115,7 @@ impl fmt::Debug for GymEnv {
             .field("observation_space", &self.observation_space.describe())
             .field("action_space", &self.action_space.describe())
             .field("max_episode_steps", &self.max_episode_steps)
+            .field("renders", &self.render_fn.is_some())
             .finish_non_exhaustive()
     }
 }
@@ -126,13 +133,31 @@ impl GymEnv {
     /// circular-import `ImportError`). The lock is taken before attaching to the interpreter,
     /// so a thread never waits for it while holding the GIL.
     pub fn make(id: &str) -> Result<Self, EnvError> {
+        Self::make_with(id, false)
+    }
+
+    /// `gymnasium.make(id, render_mode="rgb_array")`: as [`GymEnv::make`], and
+    /// [`Env::render`] gives `env.render()`'s picture (480x480 for the MuJoCo envs). Rendering
+    /// costs time; train with [`GymEnv::make`].
+    ///
+    /// MuJoCo renders with OpenGL. On a machine without a display it needs a headless backend:
+    /// unless `MUJOCO_GL` is set, critic sets it, before `mujoco` is first imported, to `egl`
+    /// when `libEGL.so.1` and `libOpenGL.so.0` (or `libGL.so.1`) load, else to `osmesa` when
+    /// `libOSMesa` loads. The GL context is made at the first `render`; if that fails, the
+    /// [`EnvError::Python`] says which Debian packages to install.
+    pub fn make_for_render(id: &str) -> Result<Self, EnvError> {
+        Self::make_with(id, true)
+    }
+
+    /// [`GymEnv::make`] or, with `render`, [`GymEnv::make_for_render`].
+    pub fn make_with(id: &str, render: bool) -> Result<Self, EnvError> {
         static MAKE: std::sync::Mutex<()> = std::sync::Mutex::new(());
         setup::ensure_python()?;
         let _one_at_a_time = MAKE.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-        with_python(|py| Self::make_attached(py, id))
+        with_python(|py| Self::make_attached(py, id, render))
     }
 
-    fn make_attached(py: Python<'_>, id: &str) -> Result<Self, EnvError> {
+    fn make_attached(py: Python<'_>, id: &str, render: bool) -> Result<Self, EnvError> {
         let gym = py.import("gymnasium").map_err(|e| {
             EnvError::Python(format!(
                 "cannot import gymnasium: {}; {}",
@@ -162,11 +187,19 @@ impl GymEnv {
             .getattr("entry_point")
             .and_then(|e| e.extract())
             .unwrap_or_default();
-        if entry_point.starts_with("gymnasium.envs.mujoco") {
+        let is_mujoco = entry_point.starts_with("gymnasium.envs.mujoco");
+        if is_mujoco {
             setup::check_mujoco(py, id)?;
         }
+        let kwargs = PyDict::new(py);
+        if render {
+            kwargs
+                .set_item("render_mode", "rgb_array")
+                .map_err(|e| other(py, id, "gymnasium.make", &e))?;
+        }
         let env = gym
-            .call_method1("make", (name,))
+            .getattr("make")
+            .and_then(|make| make.call((name,), Some(&kwargs)))
             .map_err(|e| make_error(py, &gym, id, &e))?;
         let env_spec = env
             .getattr("spec")
@@ -201,6 +234,12 @@ impl GymEnv {
         Ok(Self {
             step_fn: method("step")?,
             reset_fn: method("reset")?,
+            render_fn: if render {
+                Some(method("render")?)
+            } else {
+                None
+            },
+            is_mujoco,
             env: env.clone().unbind(),
             id: full_id,
             observation_space,
@@ -209,6 +248,26 @@ impl GymEnv {
             max_episode_steps,
             blocked: Some("before reset"),
         })
+    }
+
+    /// The error for a failed `env.render()`.
+    fn render_error(&self, problem: &str) -> EnvError {
+        let mut message = format!("env `{}`: rendering failed: {problem}", self.id);
+        if self.is_mujoco {
+            let gl = setup::mujoco_gl();
+            let backend = gl
+                .and_then(|g| g.backend.as_deref())
+                .map_or("unset".to_string(), |b| format!("`{b}`"));
+            let why = gl.map_or(String::new(), |g| format!(" ({})", g.why));
+            message.push_str(&format!(
+                ". MuJoCo renders with OpenGL; its backend MUJOCO_GL is {backend}{why}. Without a \
+                 display it needs EGL (Debian: `apt-get install libegl1 libegl-mesa0 \
+                 libopengl0`) or OSMesa (`apt-get install libosmesa6`, then `MUJOCO_GL=osmesa`); \
+                 set MUJOCO_GL (egl, osmesa or glfw) to choose the backend; \
+                 `bash scripts/setup-python.sh` installs the EGL packages where it can"
+            ));
+        }
+        EnvError::Python(message)
     }
 
     /// The Gymnasium env object (with its wrappers), for what the [`Env`] trait does not cover.
@@ -378,6 +437,23 @@ impl Env for GymEnv {
 
     fn uses_python(&self) -> bool {
         true
+    }
+
+    /// `env.render()`, for an env made by [`GymEnv::make_for_render`]; `Ok(None)` for one made
+    /// by [`GymEnv::make`].
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        let Some(render_fn) = &self.render_fn else {
+            return Ok(None);
+        };
+        with_python(|py| {
+            let picture = render_fn
+                .bind(py)
+                .call0()
+                .map_err(|e| self.render_error(&describe_py_err(py, &e)))?;
+            read_rgb_frame(&picture)
+                .map(Some)
+                .map_err(|problem| self.render_error(&problem))
+        })
     }
 
     /// For a MuJoCo env, its whole state; `Ok(None)` for other Gymnasium envs. See the module

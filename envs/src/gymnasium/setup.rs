@@ -469,7 +469,16 @@ pub(crate) fn check_mujoco(py: Python<'_>, id: &str) -> Result<(), EnvError> {
         "install the pinned packages of requirements.txt: `bash scripts/setup-python.sh {venv}` \
          in the critic repository (or `{venv}/bin/pip install -r requirements.txt`)"
     );
-    let mujoco = py.import("mujoco").map_err(|e| {
+    let mut gl = choose_mujoco_gl(py);
+    let mut imported = py.import("mujoco");
+    if imported.is_err() && gl.chosen_by_critic {
+        // The backend critic picked broke the import (a GL library half there): import mujoco
+        // with its own default instead, so that at least training works.
+        gl = undo_mujoco_gl(py, &gl);
+        imported = py.import("mujoco");
+    }
+    let _ = MUJOCO_GL.set(gl);
+    let mujoco = imported.map_err(|e| {
         EnvError::Python(format!(
             "env `{id}` is a MuJoCo env, but `import mujoco` failed in the Python venv {venv}: \
              {}; {hint}",
@@ -493,6 +502,128 @@ pub(crate) fn check_mujoco(py: Python<'_>, id: &str) -> Result<(), EnvError> {
     *checked = true;
     Ok(())
 }
+
+/// MuJoCo's OpenGL backend (`MUJOCO_GL`) as it was when `mujoco` was first imported.
+#[derive(Clone, Debug)]
+pub(crate) struct MujocoGl {
+    /// The value of `MUJOCO_GL`, if set.
+    pub(crate) backend: Option<String>,
+    /// Whether critic set it.
+    pub(crate) chosen_by_critic: bool,
+    /// How it came to be, for error messages.
+    pub(crate) why: String,
+    /// `PYOPENGL_PLATFORM` before critic chose (MuJoCo's EGL module sets it).
+    pyopengl_before: Option<String>,
+}
+
+static MUJOCO_GL: OnceLock<MujocoGl> = OnceLock::new();
+
+/// The OpenGL backend MuJoCo was imported with, once a MuJoCo env was made.
+pub(crate) fn mujoco_gl() -> Option<&'static MujocoGl> {
+    MUJOCO_GL.get()
+}
+
+/// Picks MuJoCo's OpenGL backend, before the first `import mujoco` (which reads `MUJOCO_GL`):
+/// a `MUJOCO_GL` the user set is kept; otherwise, on Linux, `egl` if `libEGL.so.1` and a GL
+/// library load (headless rendering, GPU or Mesa's software one), else `osmesa` if
+/// `libOSMesa` loads, else nothing (MuJoCo's default, GLFW, which needs a display).
+///
+/// Sets it through Python's `os.environ`, which also sets the process environment (`putenv`):
+/// the interpreter copied the environment into `os.environ` when it started, in
+/// [`python_setup`], so a Rust `std::env::set_var` now would not reach MuJoCo. This runs once,
+/// under the make lock and attached to the interpreter; the only other threads that could read
+/// the process environment meanwhile are the caller's own.
+fn choose_mujoco_gl(py: Python<'_>) -> MujocoGl {
+    let fallback = |why: String| MujocoGl {
+        backend: std::env::var("MUJOCO_GL").ok(),
+        chosen_by_critic: false,
+        why,
+        pyopengl_before: None,
+    };
+    let locals = PyDict::new(py);
+    if let Err(e) = py.run(CHOOSE_MUJOCO_GL, None, Some(&locals)) {
+        return fallback(format!(
+            "critic could not choose one: {}",
+            super::convert::describe_py_err(py, &e)
+        ));
+    }
+    let get = |key: &str| -> Option<String> {
+        locals
+            .get_item(key)
+            .ok()
+            .flatten()
+            .and_then(|v| v.extract().ok())
+    };
+    MujocoGl {
+        backend: get("backend"),
+        chosen_by_critic: get("chosen").is_some_and(|c| c == "yes"),
+        why: get("why").unwrap_or_default(),
+        pyopengl_before: get("pyopengl_before"),
+    }
+}
+
+/// Clears a `MUJOCO_GL` critic set, and the modules a failed `import mujoco` left behind.
+fn undo_mujoco_gl(py: Python<'_>, gl: &MujocoGl) -> MujocoGl {
+    let locals = PyDict::new(py);
+    let _ = locals.set_item("pyopengl_before", gl.pyopengl_before.as_deref());
+    let _ = py.run(UNDO_MUJOCO_GL, None, Some(&locals));
+    MujocoGl {
+        backend: None,
+        chosen_by_critic: false,
+        why: format!(
+            "critic chose `{}` ({}), but `import mujoco` failed with it, so it was unset",
+            gl.backend.as_deref().unwrap_or(""),
+            gl.why
+        ),
+        pyopengl_before: None,
+    }
+}
+
+const CHOOSE_MUJOCO_GL: &std::ffi::CStr = cr#"
+import ctypes, os, sys
+
+def _loads(*names):
+    for name in names:
+        try:
+            ctypes.CDLL(name)
+            return name
+        except OSError:
+            pass
+    return None
+
+def _choose():
+    user = os.environ.get("MUJOCO_GL")
+    if user is not None:
+        return user, "no", "MUJOCO_GL=%s was set before critic started" % user
+    if "mujoco" in sys.modules:
+        return None, "no", "mujoco was imported before critic could choose a backend"
+    if not sys.platform.startswith("linux"):
+        return None, "no", "MuJoCo's default backend for this system"
+    egl = _loads("libEGL.so.1")
+    gl = _loads("libOpenGL.so.0", "libGL.so.1")
+    if egl and gl:
+        os.environ["MUJOCO_GL"] = "egl"
+        return "egl", "yes", "chosen by critic: %s and %s load" % (egl, gl)
+    osmesa = _loads("libOSMesa.so.8", "libOSMesa.so.6", "libOSMesa.so")
+    if osmesa:
+        os.environ["MUJOCO_GL"] = "osmesa"
+        return "osmesa", "yes", "chosen by critic: %s loads (libEGL.so.1 or libOpenGL.so.0 does not)" % osmesa
+    return None, "no", "neither EGL (libEGL.so.1 with libOpenGL.so.0 or libGL.so.1) nor OSMesa (libOSMesa.so) loads, so MuJoCo uses GLFW, which needs a display"
+
+pyopengl_before = os.environ.get("PYOPENGL_PLATFORM")
+backend, chosen, why = _choose()
+"#;
+
+const UNDO_MUJOCO_GL: &std::ffi::CStr = cr#"
+import os, sys
+os.environ.pop("MUJOCO_GL", None)
+if pyopengl_before is None:
+    os.environ.pop("PYOPENGL_PLATFORM", None)
+else:
+    os.environ["PYOPENGL_PLATFORM"] = pyopengl_before
+for name in [m for m in sys.modules if m == "mujoco" or m.startswith(("mujoco.", "OpenGL"))]:
+    del sys.modules[name]
+"#;
 
 #[cfg(test)]
 mod tests {

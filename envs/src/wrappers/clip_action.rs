@@ -1,4 +1,4 @@
-use crate::{Action, BoxSpace, Env, EnvError, EnvState, Reset, Space, Step};
+use crate::{Action, BoxSpace, Env, EnvError, EnvState, Frame, Reset, Space, Step};
 
 /// Clips a Box action into the action space's bounds before the env sees it, like Gymnasium's
 /// `ClipAction`. Discrete actions pass through unchanged.
@@ -51,6 +51,9 @@ impl<E: Env> Env for ClipAction<E> {
     }
     fn uses_python(&self) -> bool {
         self.env.uses_python()
+    }
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        self.env.render()
     }
     fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
         self.env.save_state()

@@ -1,5 +1,5 @@
 use super::{bad_state, count_field, field};
-use crate::{Action, Env, EnvError, EnvState, EpisodeStats, Reset, Space, Step};
+use crate::{Action, Env, EnvError, EnvState, EpisodeStats, Frame, Reset, Space, Step};
 
 /// Records each episode's return and length on raw rewards, like Gymnasium's
 /// `RecordEpisodeStatistics`, and puts them into `info.episode` on the step that ends it.
@@ -56,6 +56,9 @@ impl<E: Env> Env for RecordEpisodeStatistics<E> {
     }
     fn uses_python(&self) -> bool {
         self.env.uses_python()
+    }
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        self.env.render()
     }
     fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
         Ok(self.env.save_state()?.map(|inner| {

@@ -1,5 +1,5 @@
 use super::{bad_state, count_field, field};
-use crate::{Action, Env, EnvError, EnvState, Reset, Space, Step};
+use crate::{Action, Env, EnvError, EnvState, Frame, Reset, Space, Step};
 
 /// Truncates an episode after `max_episode_steps` steps, like Gymnasium's `TimeLimit`.
 ///
@@ -68,6 +68,9 @@ impl<E: Env> Env for TimeLimit<E> {
     }
     fn uses_python(&self) -> bool {
         self.env.uses_python()
+    }
+    fn render(&mut self) -> Result<Option<Frame>, EnvError> {
+        self.env.render()
     }
     fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
         Ok(self
