@@ -3,6 +3,10 @@
 # requirements.txt. Idempotent: when the venv already has every pinned version it does nothing,
 # so CI can run it on every build.
 #
+# Also makes sure a headless OpenGL library is there for videos of MuJoCo envs (EGL, or else
+# OSMesa): when neither is, and apt-get exists and we are root, installs Debian's EGL packages;
+# otherwise prints one line. Never fails because of it.
+#
 # Usage: bash scripts/setup-python.sh [VENV_DIR]      (from any directory)
 #   VENV_DIR  where to put the venv (relative to the current directory); default: $CRITIC_VENV,
 #             else .venv in the repository root.
@@ -45,8 +49,46 @@ if missing:
 EOF
 }
 
+# Whether the dynamic linker knows a library matching the regex $1.
+has_lib() {
+    local ldconfig
+    ldconfig="$(command -v ldconfig || echo /sbin/ldconfig)"
+    "$ldconfig" -p 2>/dev/null | grep -Eq "$1"
+}
+
+# MuJoCo renders videos headless with EGL (libEGL.so.1, a vendor such as Mesa's libEGL_mesa.so.0
+# or NVIDIA's, and libOpenGL.so.0 or libGL.so.1) or OSMesa (libOSMesa.so). Only for Linux.
+ensure_headless_gl() {
+    [ "$(uname -s)" = Linux ] || return 0
+    have_egl() {
+        has_lib 'libEGL\.so\.1 ' && has_lib 'libEGL_(mesa|nvidia)\.so' &&
+            has_lib 'lib(OpenGL\.so\.0|GL\.so\.1) '
+    }
+    if have_egl || has_lib 'libOSMesa\.so'; then
+        return 0
+    fi
+    local packages="libegl1 libegl-mesa0 libopengl0"
+    if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+        echo "setup-python: installing $packages (headless OpenGL, for videos of MuJoCo envs)"
+        # shellcheck disable=SC2086
+        if DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+            $packages >/dev/null 2>&1 ||
+            { apt-get update -qq >/dev/null 2>&1 &&
+                DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+                    $packages >/dev/null 2>&1; }; then
+            have_egl && return 0
+        fi
+        echo "setup-python: could not install $packages; videos of MuJoCo envs need EGL" \
+            "(or libosmesa6 with MUJOCO_GL=osmesa); training is not affected"
+    else
+        echo "setup-python: videos of MuJoCo envs need headless OpenGL: install $packages" \
+            "(Debian/Ubuntu) or libosmesa6 (then MUJOCO_GL=osmesa); training is not affected"
+    fi
+}
+
 if [ -x "$venv/bin/python" ] && has_pins; then
     echo "setup-python: $venv already has the pinned packages ($("$venv/bin/python" --version))"
+    ensure_headless_gl
     exit 0
 fi
 
@@ -63,6 +105,7 @@ fi
 echo "setup-python: installing requirements.txt into $venv"
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$requirements"
 has_pins
+ensure_headless_gl
 if [ "$venv" = "$root/.venv" ]; then
     echo "setup-python: done ($("$venv/bin/python" --version)); critic finds $venv by itself"
 else

@@ -445,7 +445,36 @@ impl Env for GymEnv {
         let Some(render_fn) = &self.render_fn else {
             return Ok(None);
         };
+        if self.is_mujoco && setup::mujoco_gl().is_some_and(|gl| gl.backend.is_none()) {
+            // MuJoCo would fall back to GLFW, which needs a display and, without one, can hang
+            // when tried from several threads: fail at once instead.
+            let display = ["DISPLAY", "WAYLAND_DISPLAY"]
+                .iter()
+                .any(|v| std::env::var_os(v).is_some_and(|d| !d.is_empty()));
+            if cfg!(target_os = "linux") && !display {
+                return Err(self.render_error(
+                    "no headless OpenGL backend (EGL or OSMesa) was found and there is no display",
+                ));
+            }
+        }
         with_python(|py| {
+            if self.is_mujoco {
+                // Gymnasium makes a viewer's GL context current only when it creates it, so
+                // with two MuJoCo envs rendering, one would read the other's picture.
+                let viewer = self
+                    .env
+                    .bind(py)
+                    .getattr("unwrapped")
+                    .and_then(|u| u.getattr("mujoco_renderer"))
+                    .and_then(|r| r.getattr("viewer"));
+                if let Ok(viewer) = viewer
+                    && !viewer.is_none()
+                {
+                    viewer
+                        .call_method0("make_context_current")
+                        .map_err(|e| self.render_error(&describe_py_err(py, &e)))?;
+                }
+            }
             let picture = render_fn
                 .bind(py)
                 .call0()

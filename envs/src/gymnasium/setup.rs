@@ -540,8 +540,9 @@ fn choose_mujoco_gl(py: Python<'_>) -> MujocoGl {
         why,
         pyopengl_before: None,
     };
+    // One dict as globals and locals, so that the snippet's functions see its imports.
     let locals = PyDict::new(py);
-    if let Err(e) = py.run(CHOOSE_MUJOCO_GL, None, Some(&locals)) {
+    if let Err(e) = py.run(CHOOSE_MUJOCO_GL, Some(&locals), None) {
         return fallback(format!(
             "critic could not choose one: {}",
             super::convert::describe_py_err(py, &e)
@@ -566,7 +567,7 @@ fn choose_mujoco_gl(py: Python<'_>) -> MujocoGl {
 fn undo_mujoco_gl(py: Python<'_>, gl: &MujocoGl) -> MujocoGl {
     let locals = PyDict::new(py);
     let _ = locals.set_item("pyopengl_before", gl.pyopengl_before.as_deref());
-    let _ = py.run(UNDO_MUJOCO_GL, None, Some(&locals));
+    let _ = py.run(UNDO_MUJOCO_GL, Some(&locals), None);
     MujocoGl {
         backend: None,
         chosen_by_critic: false,
