@@ -78,7 +78,9 @@ impl TryFrom<String> for Backend {
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
 pub enum BackendError {
     /// The backend's cargo feature is off in this build.
-    #[error("device `{device}`: critic was built without the `{feature}` feature; rebuild with `--features {feature}`")]
+    #[error(
+        "device `{device}`: critic was built without the `{feature}` feature; rebuild with `--features {feature}`"
+    )]
     NotCompiled {
         /// The device asked for.
         device: String,
@@ -188,11 +190,14 @@ impl Backend {
             return Ok(device);
         }
         let probe = device.clone();
+        // Backends report a missing device by panicking; keep that panic's message for ours.
+        let hook = std::panic::take_hook();
+        std::panic::set_hook(Box::new(|_| {}));
         let result = std::panic::catch_unwind(move || {
             let t = burn::tensor::Tensor::<1>::from_floats([1.0, 2.0, 3.0], &probe);
             t.sum().into_scalar::<f32>()
         });
-        // A panic inside the backend has printed its message already; say what it means.
+        std::panic::set_hook(hook);
         match result {
             Ok(v) if v == 6.0 => Ok(device),
             Ok(v) => Err(self.unavailable(format!("a test sum gave {v}, not 6"))),
@@ -247,7 +252,9 @@ mod tests {
 
     #[test]
     fn names_parse_and_print_back() {
-        for name in ["flex", "ndarray", "wgpu", "wgpu:cpu", "wgpu:2", "cuda", "cuda:3"] {
+        for name in [
+            "flex", "ndarray", "wgpu", "wgpu:cpu", "wgpu:2", "cuda", "cuda:3",
+        ] {
             assert_eq!(Backend::parse(name).unwrap().to_string(), name);
         }
         assert_eq!(Backend::parse("cpu").unwrap(), Backend::Flex);

@@ -55,6 +55,16 @@ struct Cli {
     /// Evaluate the policy saved in this run folder (deterministic episodes) and exit.
     #[arg(long, value_name = "RUN_DIR")]
     evaluate: Option<PathBuf>,
+    /// With --evaluate: also record the first episode into this GIF file (offscreen).
+    #[arg(long, value_name = "FILE.gif", requires = "evaluate")]
+    record: Option<PathBuf>,
+    /// With --record: render every N-th step (default 1 for pure-Rust envs, 4 for Gymnasium's).
+    #[arg(long, value_name = "N", requires = "record", value_parser = clap::value_parser!(u64).range(1..=1000))]
+    frame_skip: Option<u64>,
+    /// With --record: shrink frames by this factor (default 1 for pure-Rust envs, 2 for
+    /// Gymnasium's 480x480 MuJoCo pictures).
+    #[arg(long, value_name = "N", requires = "record", value_parser = clap::value_parser!(u64).range(1..=16))]
+    record_scale: Option<u64>,
     /// Episodes for --evaluate.
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
     episodes: u64,
@@ -333,6 +343,59 @@ fn evaluate_run(dir: &std::path::Path, cli: &Cli) -> Result<()> {
         stats.value_error,
         cli.episodes,
         policy.checkpoint_dir().display()
+    );
+    if let Some(path) = &cli.record {
+        record(&policy, &env_name, path, seed, settings.max_steps, cli)?;
+    }
+    Ok(())
+}
+
+/// `--record FILE.gif`: one deterministic episode, rendered offscreen, written as a GIF.
+fn record(
+    policy: &critic::Policy,
+    env_name: &str,
+    path: &std::path::Path,
+    seed: u64,
+    max_steps: usize,
+    cli: &Cli,
+) -> Result<()> {
+    use rand::SeedableRng;
+    let id = critic::envs::resolve_id(env_name);
+    let native = critic::envs::is_native(id);
+    let skip = cli.frame_skip.unwrap_or(if native { 1 } else { 4 }) as usize;
+    let scale = cli.record_scale.unwrap_or(if native { 1 } else { 2 }) as u32;
+    // Frames per second of the env's own clock (Gymnasium's render_fps), divided by the skip.
+    let env_fps = match id {
+        "CartPole-v1" => 50,
+        "Pendulum-v1" => 30,
+        _ if critic::envs::MUJOCO_SHORT_NAMES
+            .iter()
+            .any(|(_, full)| *full == id) =>
+        {
+            125
+        }
+        _ => 30,
+    };
+    let fps = (env_fps / skip as u32).max(1);
+    let mut env = critic::envs::make_for_render(env_name)?;
+    policy.check_env(env.as_ref())?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let frames =
+        critic::envs::video::record_episode_every(env.as_mut(), seed, max_steps, skip, |obs| {
+            policy
+                .act(obs, critic::ActMode::Deterministic, &mut rng)
+                .expect("the env has the policy's spaces (checked above)")
+        })?;
+    let frames: Vec<_> = frames.iter().map(|f| f.downscale(scale)).collect();
+    critic::envs::video::write_gif(path, &frames, fps)?;
+    let size = std::fs::metadata(path).map_or(0, |m| m.len());
+    println!(
+        "recorded {} frames ({}x{}, every {skip} steps, {fps} fps) of the episode with seed {seed} into {} ({} KB)",
+        frames.len(),
+        frames.first().map_or(0, |f| f.width),
+        frames.first().map_or(0, |f| f.height),
+        path.display(),
+        size / 1024
     );
     Ok(())
 }

@@ -27,7 +27,10 @@ fn rows(run: &Path) -> Vec<String> {
         .lines()
         .map(|line| {
             let fields: Vec<&str> = line.split(',').collect();
-            keep.iter().map(|&i| fields[i]).collect::<Vec<_>>().join(",")
+            keep.iter()
+                .map(|&i| fields[i])
+                .collect::<Vec<_>>()
+                .join(",")
         })
         .collect()
 }
@@ -113,6 +116,27 @@ mod wgpu {
     }
 
     #[test]
+    fn a_wgpu_device_that_is_not_there_is_refused_at_start_up() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().join("run");
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_critic"))
+            .args(["--device", "wgpu:7", "--env", "CartPole-v1", "--out"])
+            .arg(&run)
+            .env("RUST_BACKTRACE", "0")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        assert!(
+            err.contains("device `wgpu:7` is not available on this machine")
+                && err.contains("mesa-vulkan-drivers")
+                && !err.contains("panicked"),
+            "{err}"
+        );
+        assert!(!run.exists(), "a run folder was left behind");
+    }
+
+    #[test]
     fn wgpu_trains_and_repeats_itself_bit_for_bit() {
         if !available("wgpu_trains_and_repeats_itself_bit_for_bit") {
             return;
@@ -135,7 +159,13 @@ mod wgpu {
         }
         let dir = tempfile::tempdir().unwrap();
         let run = dir.path().join("run");
-        critic::run(&short("Pendulum-v1"), &run, &AtomicBool::new(false), |_, _| {}).unwrap();
+        critic::run(
+            &short("Pendulum-v1"),
+            &run,
+            &AtomicBool::new(false),
+            |_, _| {},
+        )
+        .unwrap();
         let on_wgpu = Policy::load(&run, &WGPU.open().unwrap()).unwrap();
         let on_flex = Policy::load(&run, &Backend::Flex.device().unwrap()).unwrap();
         let mut env = critic::envs::make("Pendulum-v1").unwrap();
@@ -159,9 +189,20 @@ mod wgpu {
         }
         // The CLI evaluates the wgpu run on flex.
         let out = std::process::Command::new(env!("CARGO_BIN_EXE_critic"))
-            .args(["--evaluate", run.to_str().unwrap(), "--device", "flex", "--episodes", "1"])
+            .args([
+                "--evaluate",
+                run.to_str().unwrap(),
+                "--device",
+                "flex",
+                "--episodes",
+                "1",
+            ])
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
     }
 }

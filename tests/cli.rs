@@ -141,3 +141,93 @@ fn evaluates_a_saved_run() {
     let (ok, _, stderr) = critic(&["--evaluate", dir.path().to_str().unwrap()]);
     assert!(!ok && stderr.contains("not a run folder"), "{stderr}");
 }
+
+/// Frames and size of a GIF file.
+fn gif_frames(path: &std::path::Path) -> (usize, u16, u16) {
+    let mut options = gif::DecodeOptions::new();
+    options.set_color_output(gif::ColorOutput::RGBA);
+    let mut decoder = options
+        .read_info(std::fs::File::open(path).unwrap())
+        .unwrap();
+    let (w, h) = (decoder.width(), decoder.height());
+    let mut n = 0;
+    while decoder.read_next_frame().unwrap().is_some() {
+        n += 1;
+    }
+    (n, w, h)
+}
+
+#[test]
+fn records_a_gif_of_a_saved_cartpole_policy() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let out_s = out.to_str().unwrap();
+    let (ok, _, stderr) = critic(&[
+        "--env",
+        "CartPole-v1",
+        "--total-steps",
+        "4096",
+        "--out",
+        out_s,
+    ]);
+    assert!(ok, "{stderr}");
+    let gif = dir.path().join("policy.gif");
+    let (ok, stdout, stderr) = critic(&[
+        "--evaluate",
+        out_s,
+        "--episodes",
+        "1",
+        "--record",
+        gif.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    // "mean length L" of the one episode: the GIF has a frame per step plus the first.
+    let length: f64 = stdout
+        .split("mean length ")
+        .nth(1)
+        .and_then(|s| s.split(',').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("{stdout}"));
+    assert!(stdout.contains("recorded"), "{stdout}");
+    assert_eq!(gif_frames(&gif), (length as usize + 1, 300, 200));
+
+    // Skipping and shrinking.
+    let (ok, _, stderr) = critic(&[
+        "--evaluate",
+        out_s,
+        "--episodes",
+        "1",
+        "--record",
+        gif.to_str().unwrap(),
+        "--frame-skip",
+        "5",
+        "--record-scale",
+        "2",
+    ]);
+    assert!(ok, "{stderr}");
+    let (n, w, h) = gif_frames(&gif);
+    assert_eq!((w, h), (150, 100));
+    assert_eq!(n, (length as usize).div_ceil(5) + 1);
+
+    // An env that cannot render says which can.
+    let acro = dir.path().join("acro");
+    let (ok, _, stderr) = critic(&[
+        "--env",
+        "Acrobot-v1",
+        "--total-steps",
+        "1000",
+        "--out",
+        acro.to_str().unwrap(),
+    ]);
+    assert!(ok, "{stderr}");
+    let (ok, _, stderr) = critic(&[
+        "--evaluate",
+        acro.to_str().unwrap(),
+        "--record",
+        dir.path().join("a.gif").to_str().unwrap(),
+    ]);
+    assert!(
+        !ok && stderr.contains("cannot render") && stderr.contains("CartPole-v1"),
+        "{stderr}"
+    );
+}

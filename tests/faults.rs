@@ -221,10 +221,13 @@ fn evaluation_episodes_are_capped() {
         let envs = critic::envs::make_vec(&config.env, config.num_envs).unwrap();
         // The raw env has no time limit: its episodes never end on their own.
         let eval = Box::new(critic::envs::classic::Pendulum::new());
-        let mut trainer =
-            critic::Trainer::new(config.clone(), envs, critic::device::Backend::Flex.device().unwrap())
-                .unwrap()
-                .with_eval_env(eval);
+        let mut trainer = critic::Trainer::new(
+            config.clone(),
+            envs,
+            critic::device::Backend::Flex.device().unwrap(),
+        )
+        .unwrap()
+        .with_eval_env(eval);
         let stats = trainer.iteration().unwrap();
         assert_eq!(stats.eval.unwrap().mean_length, want);
     }
@@ -387,7 +390,8 @@ mod gymnasium {
             let latest = critic::checkpoint::latest(&run).unwrap().unwrap();
             assert_eq!(critic::checkpoint::iteration_of(&latest), Some(9));
             let policy =
-                critic::Policy::load(&run, &critic::device::Backend::Flex.device().unwrap()).unwrap();
+                critic::Policy::load(&run, &critic::device::Backend::Flex.device().unwrap())
+                    .unwrap();
             assert!(policy.value(&[0.1, 0.2, 0.3]).unwrap().is_finite());
             assert_eq!(
                 critic::run::read_status(&run).unwrap().state,

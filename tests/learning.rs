@@ -19,9 +19,13 @@ fn train_seeded(algo: &str, env: &str, seed: u64) -> (f64, f64) {
     config.seed = seed;
     let envs = critic::envs::make_vec(&config.env, config.num_envs).unwrap();
     let eval_env = critic::envs::make(&config.env).unwrap();
-    let mut trainer = Trainer::new(config, envs, critic::device::Backend::Flex.device().unwrap())
-        .unwrap()
-        .with_eval_env(eval_env);
+    let mut trainer = Trainer::new(
+        config,
+        envs,
+        critic::device::Backend::Flex.device().unwrap(),
+    )
+    .unwrap()
+    .with_eval_env(eval_env);
     let mut last_eval = None;
     trainer
         .train(|s| {

@@ -38,6 +38,40 @@ fn a_short_vpg_run_on_hopper_v5_completes_and_writes_its_csv() {
         (11, 3)
     );
     assert!(checkpoint.join("actor.bpk").is_file() && checkpoint.join("normalizer.json").is_file());
+
+    // A video of the policy, rendered offscreen through Gymnasium's rgb_array (EGL or OSMesa).
+    let gif = dir.path().join("hopper.gif");
+    let output = Command::new(env!("CARGO_BIN_EXE_critic"))
+        .args([
+            "--evaluate".as_ref(),
+            out.as_os_str(),
+            "--episodes".as_ref(),
+            "1".as_ref(),
+        ])
+        .args([
+            "--record".as_ref(),
+            gif.as_os_str(),
+            "--frame-skip".as_ref(),
+            "10".as_ref(),
+        ])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    if stderr.contains("OpenGL") || stderr.contains("MUJOCO_GL") {
+        println!("SKIPPED the Hopper recording: no headless OpenGL here: {stderr}");
+        return;
+    }
+    assert!(output.status.success(), "{stderr}");
+    let mut decoder = gif::DecodeOptions::new()
+        .read_info(std::fs::File::open(&gif).unwrap())
+        .unwrap();
+    assert_eq!((decoder.width(), decoder.height()), (240, 240));
+    let mut frames = 0;
+    while decoder.read_next_frame().unwrap().is_some() {
+        frames += 1;
+    }
+    assert!(frames >= 2, "{frames} frames");
 }
 
 #[test]

@@ -80,6 +80,37 @@ pub struct Frame {
 }
 
 impl Frame {
+    /// The frame shrunk by `factor` in both directions, each pixel the mean of a
+    /// `factor x factor` block (a last partial row or column of blocks is dropped).
+    ///
+    /// # Panics
+    /// If `factor` is 0.
+    pub fn downscale(&self, factor: u32) -> Frame {
+        assert!(factor > 0, "downscale needs factor >= 1");
+        let (w, h) = (self.width / factor, self.height / factor);
+        let mut rgb = Vec::with_capacity((w * h * 3) as usize);
+        let n = (factor * factor) as u32;
+        for y in 0..h {
+            for x in 0..w {
+                let mut sum = [0u32; 3];
+                for dy in 0..factor {
+                    for dx in 0..factor {
+                        let p = self.pixel(x * factor + dx, y * factor + dy);
+                        for c in 0..3 {
+                            sum[c] += p[c] as u32;
+                        }
+                    }
+                }
+                rgb.extend(sum.map(|s| ((s + n / 2) / n) as u8));
+            }
+        }
+        Frame {
+            width: w,
+            height: h,
+            rgb,
+        }
+    }
+
     /// The RGB value of pixel `(x, y)` (`y = 0` is the top row).
     ///
     /// # Panics

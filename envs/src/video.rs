@@ -170,13 +170,33 @@ pub fn record_episode(
     env: &mut dyn Env,
     seed: u64,
     max_steps: usize,
+    act: impl FnMut(&[f64]) -> Action,
+) -> Result<Vec<Frame>, EnvError> {
+    record_episode_every(env, seed, max_steps, 1, act)
+}
+
+/// [`record_episode`], rendering only after every `every`-th step (and the first frame, and
+/// the last step of the episode): for envs whose render is slow (MuJoCo without a GPU), this
+/// skips the work instead of dropping frames afterwards.
+///
+/// # Panics
+/// If `every` is 0.
+pub fn record_episode_every(
+    env: &mut dyn Env,
+    seed: u64,
+    max_steps: usize,
+    every: usize,
     mut act: impl FnMut(&[f64]) -> Action,
 ) -> Result<Vec<Frame>, EnvError> {
+    assert!(every > 0, "record_episode_every needs every >= 1");
     let mut obs = env.reset(Some(seed))?.obs;
     let mut frames = vec![render_or_explain(env)?];
-    for _ in 0..max_steps {
+    for t in 1..=max_steps {
         let step = env.step(&act(&obs))?;
-        frames.push(render_or_explain(env)?);
+        let last = step.done() || t == max_steps;
+        if t % every == 0 || last {
+            frames.push(render_or_explain(env)?);
+        }
         if step.done() {
             break;
         }
