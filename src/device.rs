@@ -199,7 +199,7 @@ impl Backend {
         });
         std::panic::set_hook(hook);
         match result {
-            Ok(v) if v == 6.0 => Ok(device),
+            Ok(6.0) => Ok(device),
             Ok(v) => Err(self.unavailable(format!("a test sum gave {v}, not 6"))),
             Err(panic) => {
                 let reason = panic

@@ -89,7 +89,7 @@ impl Frame {
         assert!(factor > 0, "downscale needs factor >= 1");
         let (w, h) = (self.width / factor, self.height / factor);
         let mut rgb = Vec::with_capacity((w * h * 3) as usize);
-        let n = (factor * factor) as u32;
+        let n = factor * factor;
         for y in 0..h {
             for x in 0..w {
                 let mut sum = [0u32; 3];
