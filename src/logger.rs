@@ -220,3 +220,27 @@ pub fn read_column(path: &Path, column: &str) -> Result<Vec<(f64, f64)>, TrainEr
         })
         .collect())
 }
+
+/// The rows of a `progress.csv` (header included) without the [`TIMING_COLUMNS`]: what two
+/// runs with the same seed, on the same backend and machine, have in common to the byte (a
+/// resumed run included).
+pub fn comparable_rows(path: &Path) -> Result<Vec<String>, TrainError> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", path.display())))?;
+    let keep: Vec<usize> = COLUMNS
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| !TIMING_COLUMNS.contains(c))
+        .map(|(i, _)| i)
+        .collect();
+    Ok(text
+        .lines()
+        .map(|line| {
+            let fields: Vec<&str> = line.split(',').collect();
+            keep.iter()
+                .filter_map(|&i| fields.get(i).copied())
+                .collect::<Vec<_>>()
+                .join(",")
+        })
+        .collect())
+}

@@ -7,32 +7,17 @@
 //! adapter (`apt-get install mesa-vulkan-drivers` gives one).
 #![allow(unused)]
 
+mod common;
+
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 use critic::TrainConfig;
 use critic::device::Backend;
-use critic::logger::{COLUMNS, TIMING_COLUMNS};
 
 /// The rows of `progress.csv` without the timing columns.
 fn rows(run: &Path) -> Vec<String> {
-    let keep: Vec<usize> = COLUMNS
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| !TIMING_COLUMNS.contains(c))
-        .map(|(i, _)| i)
-        .collect();
-    std::fs::read_to_string(run.join("progress.csv"))
-        .unwrap()
-        .lines()
-        .map(|line| {
-            let fields: Vec<&str> = line.split(',').collect();
-            keep.iter()
-                .map(|&i| fields[i])
-                .collect::<Vec<_>>()
-                .join(",")
-        })
-        .collect()
+    critic::logger::comparable_rows(&run.join("progress.csv")).unwrap()
 }
 
 #[test]
@@ -61,21 +46,8 @@ fn a_build_without_a_backend_refuses_it_by_name() {
 fn ndarray_vpg_50_balances_cartpole_like_flex() {
     let mut config = TrainConfig::preset("vpg", "CartPole-v1").unwrap();
     config.device = Backend::NdArray;
-    let envs = critic::envs::make_vec(&config.env, config.num_envs).unwrap();
-    let eval = critic::envs::make(&config.env).unwrap();
     let device = config.device.open().unwrap();
-    let mut trainer = critic::Trainer::new(config, envs, device)
-        .unwrap()
-        .with_eval_env(eval);
-    let mut last_eval = None;
-    trainer
-        .train(|s| {
-            if let Some(e) = &s.eval {
-                last_eval = Some(e.mean_return);
-            }
-        })
-        .unwrap();
-    let (recent, eval) = (trainer.recent_return().unwrap(), last_eval.unwrap());
+    let (recent, eval) = common::train(config, device);
     // The threshold of tests/learning.rs's flex test.
     assert!(
         recent >= 475.0 && eval >= 475.0,

@@ -293,13 +293,7 @@ fn a_full_disk_or_a_read_only_folder_fails_cleanly_and_a_copy_resumes() {
     assert_eq!(summary.iterations, 30);
     let whole = dir.path().join("whole");
     critic::run(&config, &whole, &AtomicBool::new(false), |_, _| {}).unwrap();
-    let strip = |p: &Path| -> Vec<String> {
-        std::fs::read_to_string(p.join("progress.csv"))
-            .unwrap()
-            .lines()
-            .map(|l| l.split(',').take(19).collect::<Vec<_>>().join(","))
-            .collect()
-    };
+    let strip = |p: &Path| critic::logger::comparable_rows(&p.join("progress.csv")).unwrap();
     assert_eq!(strip(&copy), strip(&whole));
 
     let ro = dir.path().join("ro");

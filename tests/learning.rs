@@ -5,7 +5,9 @@
 //! to -1500 and a good one about -150 to -200. Acrobot-v1 gives -500 when it never swings up;
 //! Gymnasium counts -100 as solved.
 
-use critic::{TrainConfig, Trainer};
+mod common;
+
+use critic::TrainConfig;
 
 /// Trains the preset for `algo` on `env`; returns the mean return of the last 20 training
 /// episodes and the final deterministic evaluation's mean return.
@@ -17,27 +19,7 @@ fn train(algo: &str, env: &str) -> (f64, f64) {
 fn train_seeded(algo: &str, env: &str, seed: u64) -> (f64, f64) {
     let mut config = TrainConfig::preset(algo, env).unwrap();
     config.seed = seed;
-    let envs = critic::envs::make_vec(&config.env, config.num_envs).unwrap();
-    let eval_env = critic::envs::make(&config.env).unwrap();
-    let mut trainer = Trainer::new(
-        config,
-        envs,
-        critic::device::Backend::Flex.device().unwrap(),
-    )
-    .unwrap()
-    .with_eval_env(eval_env);
-    let mut last_eval = None;
-    trainer
-        .train(|s| {
-            if let Some(e) = &s.eval {
-                last_eval = Some(e.mean_return);
-            }
-        })
-        .unwrap();
-    (
-        trainer.recent_return().unwrap(),
-        last_eval.expect("the last iteration evaluates"),
-    )
+    common::train(config, critic::device::Backend::Flex.device().unwrap())
 }
 
 #[test]

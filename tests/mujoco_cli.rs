@@ -153,13 +153,8 @@ fn a_killed_hopper_run_resumes_exactly() {
     assert!(out.status.success(), "{stderr}");
     assert!(!stderr.contains("fresh episodes"), "{stderr}");
 
-    let rows = |run: &std::path::Path| -> Vec<String> {
-        std::fs::read_to_string(run.join("progress.csv"))
-            .unwrap()
-            .lines()
-            .map(|l| l.split(',').take(19).collect::<Vec<_>>().join(","))
-            .collect()
-    };
+    let rows =
+        |run: &std::path::Path| critic::logger::comparable_rows(&run.join("progress.csv")).unwrap();
     assert_eq!(rows(&whole), rows(&parts));
     let latest = |run: &std::path::Path| critic::checkpoint::latest(run).unwrap().unwrap();
     for file in [

@@ -7,7 +7,6 @@ use std::process::{Command, Output};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use critic::TrainConfig;
-use critic::logger::{COLUMNS, TIMING_COLUMNS};
 
 /// A short CartPole (or Pendulum) config that checkpoints every `checkpoint_iters` iterations.
 fn config(env: &str, iterations: u64, checkpoint_iters: u64) -> TrainConfig {
@@ -24,23 +23,7 @@ fn config(env: &str, iterations: u64, checkpoint_iters: u64) -> TrainConfig {
 
 /// The rows of `progress.csv` without the timing columns.
 fn rows(run: &Path) -> Vec<String> {
-    let keep: Vec<usize> = COLUMNS
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| !TIMING_COLUMNS.contains(c))
-        .map(|(i, _)| i)
-        .collect();
-    std::fs::read_to_string(run.join("progress.csv"))
-        .unwrap()
-        .lines()
-        .map(|line| {
-            let fields: Vec<&str> = line.split(',').collect();
-            keep.iter()
-                .map(|&i| fields[i])
-                .collect::<Vec<_>>()
-                .join(",")
-        })
-        .collect()
+    critic::logger::comparable_rows(&run.join("progress.csv")).unwrap()
 }
 
 /// The files of the latest checkpoint, by name.

@@ -84,6 +84,19 @@ impl Agent {
         (self.critic.forward(obs) - returns).powi_scalar(2).mean()
     }
 
+    /// The full-batch value loss of `batch`, without gradients, as a number; an error if it
+    /// is not finite (`during` names the place in the update).
+    pub fn batch_value_loss(
+        &self,
+        batch: &Batch,
+        during: impl FnOnce() -> String,
+    ) -> Result<f64, NonFinite> {
+        let loss = self
+            .value_loss(batch.obs.clone(), batch.returns.clone())
+            .detach();
+        finite(scalar(loss), "critic", "loss", during)
+    }
+
     /// Clips the actor's gradients in `grads` and takes one Adam step; returns the norm before
     /// clipping. A non-finite norm is an error and the step is not taken; `during` names the
     /// place in the update for the message.

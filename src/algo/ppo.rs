@@ -63,11 +63,8 @@ impl PolicyUpdate for Ppo {
         let old_dist = agent.actor.forward(batch.obs.clone());
         let old_log_prob = old_dist.log_prob(batch.actions.clone()).detach();
         let entropy = scalar(old_dist.mean_entropy().detach());
-        let value_loss_before = scalar(
-            agent
-                .value_loss(batch.obs.clone(), batch.returns.clone())
-                .detach(),
-        );
+        let value_loss_before =
+            agent.batch_value_loss(batch, || "the start of the update".into())?;
 
         let eps = self.clip_epsilon;
         let mut order: Vec<i64> = (0..batch.len as i64).collect();
@@ -124,16 +121,7 @@ impl PolicyUpdate for Ppo {
             }
         }
         let m = minibatches as f64;
-        let value_loss_after = finite(
-            scalar(
-                agent
-                    .value_loss(batch.obs.clone(), batch.returns.clone())
-                    .detach(),
-            ),
-            "critic",
-            "loss",
-            || "the end of the update".to_string(),
-        )?;
+        let value_loss_after = agent.batch_value_loss(batch, || "the end of the update".into())?;
         Ok(UpdateStats {
             policy_loss: policy_loss / m,
             value_loss_before,

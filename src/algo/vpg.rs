@@ -53,16 +53,8 @@ impl PolicyUpdate for Vpg {
             }
             value_grad_norm += agent.step_critic(&mut grads, during)?;
         }
-        let value_loss_after = finite(
-            scalar(
-                agent
-                    .value_loss(batch.obs.clone(), batch.returns.clone())
-                    .detach(),
-            ),
-            "critic",
-            "loss",
-            || format!("the end of the {k_total} value steps"),
-        )?;
+        let value_loss_after =
+            agent.batch_value_loss(batch, || format!("the end of the {k_total} value steps"))?;
 
         let dist = agent.actor.forward(batch.obs.clone());
         let log_prob = dist.log_prob(batch.actions.clone());
