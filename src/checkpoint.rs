@@ -130,25 +130,9 @@ pub(crate) fn fsync_dir(dir: &Path) -> Result<(), TrainError> {
         .map_err(|e| io("sync", dir, e))
 }
 
-/// Writes `bytes` to `path` durably and atomically: a temporary file in the same folder,
-/// fsync, rename, fsync of the folder. A crash leaves the old file or the new one.
+/// [`critic_envs::write_atomically`] (durable and atomic), with critic's error.
 pub fn write_durably(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .map_or("file".into(), |n| n.to_string_lossy());
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let result = (|| {
-        let mut f = File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(io("write", path, e));
-    }
-    fsync_dir(dir)
+    critic_envs::write_atomically(path, bytes).map_err(|e| io("write", path, e))
 }
 
 /// Writes a new file in a checkpoint folder being built (fsynced; the folder is renamed into

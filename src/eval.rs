@@ -1,7 +1,7 @@
 //! Deterministic evaluation and the paper's value-estimation error.
 
 use burn::tensor::Device;
-use critic_envs::{Action, Env, ObsNormalizer, Space};
+use critic_envs::{Env, ObsNormalizer};
 
 use crate::error::TrainError;
 use crate::nn::{Actor, Critic};
@@ -65,10 +65,13 @@ pub fn evaluate(
         let (mut ret, mut disc, mut discount, mut len) = (0.0, 0.0, 1.0, 0usize);
         loop {
             // The env sees the mean clipped to its bounds, as in training.
-            let action = match (actor.forward(obs).mode().remove(0), env.action_space()) {
-                (Action::Box(a), Space::Box(b)) => Action::Box(b.clip(&a)),
-                (a, _) => a,
-            };
+            let mean = actor.forward(obs).mode().remove(0);
+            let action = env.action_space().clip_action(&mean).map_err(|reason| {
+                critic_envs::EnvError::InvalidAction {
+                    env: env.id().to_string(),
+                    reason,
+                }
+            })?;
             let step = env.step(&action)?;
             critic_envs::check_step(env, 0, len as u64 + 1, &step)?;
             ret += step.reward;

@@ -139,10 +139,10 @@ impl Policy {
             ActMode::Deterministic => dist.mode().remove(0),
             ActMode::Sampled => dist.sample(rng).1.remove(0),
         };
-        Ok(match (action, &self.spaces.action) {
-            (Action::Box(a), Space::Box(b)) => Action::Box(b.clip(&a)),
-            (a, _) => a,
-        })
+        self.spaces
+            .action
+            .clip_action(&action)
+            .map_err(TrainError::Setup)
     }
 
     /// The critic's value of one raw observation.

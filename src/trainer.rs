@@ -421,9 +421,7 @@ impl Trainer {
         ] {
             ckpt::save_optimizer(record, &dir.join(file))?;
         }
-        let normalizer = dir.join(ckpt::NORMALIZER_FILE);
-        self.normalizer.save(&normalizer)?;
-        ckpt::fsync_file(&normalizer)?;
+        self.normalizer.save(&dir.join(ckpt::NORMALIZER_FILE))?;
         let state = TrainerState {
             format: TrainerState::FORMAT,
             iteration: self.iteration,

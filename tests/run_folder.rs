@@ -24,16 +24,8 @@ fn trained_outputs(trainer: &critic::Trainer, obs: &[f64]) -> (Action, f64) {
     let device = critic::device::Backend::Flex.device().unwrap();
     let t = critic::tensor::rows_to_tensor(&x, x.len(), &device);
     let actor = trainer.agent().actor.valid();
-    let action = match actor.forward(t.clone()).mode().remove(0) {
-        Action::Box(a) => Action::Box(
-            trainer
-                .envs()
-                .action_space()
-                .as_box()
-                .map_or(a.clone(), |b| b.clip(&a)),
-        ),
-        a => a,
-    };
+    let mean = actor.forward(t.clone()).mode().remove(0);
+    let action = trainer.envs().action_space().clip_action(&mean).unwrap();
     let value = trainer
         .agent()
         .critic

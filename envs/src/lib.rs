@@ -38,12 +38,29 @@ pub use registry::{
 pub use space::{BoxSpace, Space};
 pub use vec_env::{VecEnv, VecEnvState, VecStep, check_observation, check_step, env_seeds};
 
-/// Writes `bytes` to `path` through a temporary file and a rename, so that a crash never leaves
-/// a half-written file where a good one was.
+/// Writes `bytes` to `path` atomically and durably: a temporary file in the same folder (named
+/// after the process, so two writers never share one), fsync, rename over `path`, fsync of the
+/// folder. A crash or a full disk leaves the old file or the new one, never a mix, and no
+/// temporary file is left behind on an error.
 pub fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = std::path::PathBuf::from(tmp);
-    std::fs::write(&tmp, bytes)?;
-    std::fs::rename(&tmp, path)
+    use std::io::Write;
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .map_or("file".into(), |n| n.to_string_lossy());
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let written = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written?;
+    std::fs::File::open(dir)?.sync_all()
 }

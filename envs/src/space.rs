@@ -2,6 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::Action;
+
 /// A box in R^n: per-element bounds (which may be infinite) and a shape.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BoxSpace {
@@ -86,6 +88,21 @@ impl Space {
         match self {
             Space::Box(b) => Some(b),
             Space::Discrete(_) => None,
+        }
+    }
+
+    /// `action` as an env of this space receives it: a Box action clipped into the bounds, as
+    /// Gymnasium's `ClipAction` does; other actions unchanged. A Box action with the wrong
+    /// number of values is an error that says how many were expected.
+    pub fn clip_action(&self, action: &Action) -> Result<Action, String> {
+        match (action, self) {
+            (Action::Box(a), Space::Box(b)) if a.len() != b.flat_dim() => Err(format!(
+                "expected a Box action of {} values, got {}",
+                b.flat_dim(),
+                a.len()
+            )),
+            (Action::Box(a), Space::Box(b)) => Ok(Action::Box(b.clip(a))),
+            (a, _) => Ok(a.clone()),
         }
     }
 

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::{Action, BoxSpace, Env, EnvError, EnvState, EpisodeStats, Space, Step};
+use crate::{Action, Env, EnvError, EnvState, EpisodeStats, Space, Step};
 
 /// Seeds for the `n` envs of a vector, derived from one run seed: env `i` gets `seed + i`,
 /// as Gymnasium's vector envs do.
@@ -77,8 +77,8 @@ impl VecEnvState {
 pub struct VecEnv {
     envs: Vec<Box<dyn Env>>,
     obs_dim: usize,
-    /// The action bounds, for a Box action space.
-    bounds: Option<BoxSpace>,
+    /// The envs' shared action space, which actions are clipped into.
+    action_space: Space,
     steps: Vec<u64>,
     /// Return and length of each env's current episode so far.
     episode_returns: Vec<f64>,
@@ -121,7 +121,7 @@ impl VecEnv {
         Ok(Self {
             envs,
             obs_dim,
-            bounds: act_space.as_box().cloned(),
+            action_space: act_space.clone(),
             steps: vec![0; n],
             episode_returns: vec![0.0; n],
             episode_lengths: vec![0; n],
@@ -212,23 +212,13 @@ impl VecEnv {
             episodes: vec![None; n],
         };
         for (index, (env, action)) in self.envs.iter_mut().zip(actions).enumerate() {
-            let step = match (action, &self.bounds) {
-                (Action::Box(a), Some(bounds)) => {
-                    if a.len() != bounds.flat_dim() {
-                        return Err(EnvError::InvalidAction {
-                            env: env.id().to_string(),
-                            reason: format!(
-                                "env {index} of the vector: expected a Box action of {} values, \
-                                 got {}",
-                                bounds.flat_dim(),
-                                a.len()
-                            ),
-                        });
-                    }
-                    env.step(&Action::Box(bounds.clip(a)))?
+            let clipped = self.action_space.clip_action(action).map_err(|reason| {
+                EnvError::InvalidAction {
+                    env: env.id().to_string(),
+                    reason: format!("env {index} of the vector: {reason}"),
                 }
-                _ => env.step(action)?,
-            };
+            })?;
+            let step = env.step(&clipped)?;
             self.steps[index] += 1;
             let at = self.steps[index];
             check_step(&**env, index, at, &step)?;

@@ -72,7 +72,11 @@ fn check_video(
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("episode.gif");
     write_gif(&path, &frames, 25).unwrap();
-    assert!(!dir.path().join("episode.gif.tmp").exists());
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left, ["episode.gif"], "a temporary file was left behind");
     let gif = decode_gif(&path);
     assert_eq!((gif.width, gif.height), size);
     assert_eq!(gif.frames.len(), frames.len());

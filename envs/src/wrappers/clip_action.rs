@@ -1,4 +1,4 @@
-use crate::{Action, BoxSpace, Env, EnvError, EnvState, Frame, Reset, Space, Step};
+use crate::{Action, Env, EnvError, EnvState, Frame, Reset, Space, Step};
 
 /// Clips a Box action into the action space's bounds before the env sees it, like Gymnasium's
 /// `ClipAction`. Discrete actions pass through unchanged.
@@ -8,14 +8,12 @@ use crate::{Action, BoxSpace, Env, EnvError, EnvState, Frame, Reset, Space, Step
 /// It has no state of its own: saving and loading go to the inner env.
 pub struct ClipAction<E> {
     env: E,
-    bounds: Option<BoxSpace>,
 }
 
 impl<E: Env> ClipAction<E> {
     /// Wraps `env`.
     pub fn new(env: E) -> Self {
-        let bounds = env.action_space().as_box().cloned();
-        Self { env, bounds }
+        Self { env }
     }
 }
 
@@ -33,18 +31,15 @@ impl<E: Env> Env for ClipAction<E> {
         self.env.reset(seed)
     }
     fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
-        match (action, &self.bounds) {
-            (Action::Box(a), Some(bounds)) => {
-                if a.len() != bounds.flat_dim() {
-                    return Err(EnvError::InvalidAction {
-                        env: self.env.id().to_string(),
-                        reason: format!("expected {} values, got {}", bounds.flat_dim(), a.len()),
-                    });
-                }
-                self.env.step(&Action::Box(bounds.clip(a)))
-            }
-            _ => self.env.step(action),
-        }
+        let action = self
+            .env
+            .action_space()
+            .clip_action(action)
+            .map_err(|reason| EnvError::InvalidAction {
+                env: self.env.id().to_string(),
+                reason,
+            })?;
+        self.env.step(&action)
     }
     fn max_episode_steps(&self) -> Option<usize> {
         self.env.max_episode_steps()
