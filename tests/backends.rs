@@ -64,15 +64,21 @@ mod wgpu {
 
     const WGPU: Backend = Backend::Wgpu(WgpuAdapter::Cpu);
 
-    /// Whether the wgpu CPU adapter opens; prints why not.
+    /// Whether the machine has a Vulkan driver (an ICD file), judged apart from critic; prints
+    /// why not. Where one is installed, the wgpu device must open: no skip.
     fn available(test: &str) -> bool {
-        match WGPU.open() {
-            Ok(_) => true,
-            Err(e) => {
-                println!("SKIPPED {test}: {e}");
-                false
-            }
+        let icds = std::fs::read_dir("/usr/share/vulkan/icd.d")
+            .map(|d| d.flatten().count())
+            .unwrap_or(0);
+        if icds == 0 {
+            println!(
+                "SKIPPED {test}: no Vulkan driver installed (apt-get install mesa-vulkan-drivers)"
+            );
+            return false;
         }
+        WGPU.open()
+            .expect("a Vulkan driver is installed, so wgpu:cpu must open");
+        true
     }
 
     fn short(env: &str) -> TrainConfig {

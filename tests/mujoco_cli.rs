@@ -58,8 +58,14 @@ fn a_short_vpg_run_on_hopper_v5_completes_and_writes_its_csv() {
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
-    if stderr.contains("OpenGL") || stderr.contains("MUJOCO_GL") {
-        println!("SKIPPED the Hopper recording: no headless OpenGL here: {stderr}");
+    // Skip only where no headless GL library is installed at all (judged from the linker's
+    // cache, not from the error): where EGL or OSMesa is there, recording must work.
+    let gl = Command::new("ldconfig").arg("-p").output().is_ok_and(|o| {
+        let libs = String::from_utf8_lossy(&o.stdout);
+        libs.contains("libEGL.so.1") || libs.contains("libOSMesa")
+    });
+    if !gl {
+        println!("SKIPPED the Hopper recording: no EGL or OSMesa library here: {stderr}");
         return;
     }
     assert!(output.status.success(), "{stderr}");

@@ -132,6 +132,14 @@ fn tensorboards_event_accumulator_reads_the_same_scalars() {
             .args(["-c", "import tensorboard"])
             .status()
             .is_ok_and(|s| s.success());
+    // scripts/test.sh sets CRITIC_VENV after installing requirements.txt: then TensorBoard
+    // must be there. Only a bare `cargo test` without a venv skips.
+    if std::env::var_os("CRITIC_VENV").is_some() {
+        assert!(
+            has_tensorboard,
+            "CRITIC_VENV={venv} has no tensorboard: run scripts/setup-python.sh"
+        );
+    }
     if !has_tensorboard {
         println!(
             "SKIPPED tensorboards_event_accumulator_reads_the_same_scalars: no venv with \

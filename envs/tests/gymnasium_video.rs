@@ -19,10 +19,25 @@ fn setup() {
     }
 }
 
+/// Whether the machine has a headless OpenGL library MuJoCo can render with (EGL or OSMesa),
+/// judged from the dynamic linker's cache, not from the error under test.
+fn gl_libraries_present() -> bool {
+    std::process::Command::new("ldconfig")
+        .arg("-p")
+        .output()
+        .map(|o| {
+            let libs = String::from_utf8_lossy(&o.stdout);
+            libs.contains("libEGL.so.1") || libs.contains("libOSMesa")
+        })
+        .unwrap_or(false)
+}
+
 /// Whether a render error is the machine lacking OpenGL (then the test skips) rather than a bug.
+/// Where an EGL or OSMesa library is installed, rendering must work: no skip.
 fn no_opengl(err: &EnvError) -> bool {
     let message = err.to_string();
-    matches!(err, EnvError::Python(_))
+    !gl_libraries_present()
+        && matches!(err, EnvError::Python(_))
         && [
             "OpenGL",
             "EGL",
