@@ -86,8 +86,24 @@ ensure_headless_gl() {
     fi
 }
 
+# The native MuJoCo envs link the pinned wheel's libmujoco (no second MuJoCo): mujoco-rs finds
+# it through MUJOCO_DYNAMIC_LINK_DIR, which .cargo/config.toml points at $venv/mujoco-lib.
+# The wheel ships only libmujoco.so.X.Y.Z, so that folder holds the libmujoco.so link the
+# linker looks for.
+link_mujoco() {
+    local lib
+    lib="$(ls "$venv"/lib/python3*/site-packages/mujoco/libmujoco.so.* 2>/dev/null | head -n 1)"
+    if [ -z "$lib" ]; then
+        echo "setup-python: no libmujoco.so.* in the venv's mujoco package" >&2
+        exit 1
+    fi
+    mkdir -p "$venv/mujoco-lib"
+    ln -sfn "$lib" "$venv/mujoco-lib/libmujoco.so"
+}
+
 if [ -x "$venv/bin/python" ] && has_pins; then
     echo "setup-python: $venv already has the pinned packages ($("$venv/bin/python" --version))"
+    link_mujoco
     ensure_headless_gl
     exit 0
 fi
@@ -105,6 +121,7 @@ fi
 echo "setup-python: installing requirements.txt into $venv"
 "$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$requirements"
 has_pins
+link_mujoco
 ensure_headless_gl
 if [ "$venv" = "$root/.venv" ]; then
     echo "setup-python: done ($("$venv/bin/python" --version)); critic finds $venv by itself"

@@ -142,8 +142,9 @@ impl TrainConfig {
     /// The paper's defaults for `algo` on `env`, with the preset from `configs/` where there
     /// is one (per-task learning rates, budgets for the toy envs).
     pub fn preset(algo: &str, env: &str) -> Result<Self, ConfigError> {
-        let id = critic_envs::resolve_id(env);
-        let mut config = match crate::presets::find(algo, id) {
+        // `gym:Hopper` gets Hopper's preset too: the task is the same.
+        let id = critic_envs::task_id(env);
+        let mut config = match crate::presets::find(algo, &id) {
             Some(text) => Self::from_toml(text, &format!("preset configs/{algo}/{id}.toml"))?,
             None => Self {
                 algo: default_algo(algo)?,

@@ -172,6 +172,11 @@ fn main() -> Result<()> {
         return Ok(());
     }
     start_python_if_needed(&config.env, cli.python_venv.as_deref())?;
+    eprintln!(
+        "env {}: {}",
+        critic::envs::resolve_id(&config.env),
+        critic::envs::env_kind(&config.env)
+    );
     let out = match (&cli.resume, &cli.out) {
         (Some(dir), _) | (None, Some(dir)) => dir.clone(),
         (None, None) => create_fresh_run_dir(std::path::Path::new("runs"), &config)?,
@@ -289,10 +294,10 @@ fn print_summary(summary: &critic::RunSummary, recent_return: &str) {
 /// Starts Python when `env` is not a native env. A native env needs no Python, so a
 /// `--python-venv` given with one is not checked.
 fn start_python_if_needed(env: &str, venv: Option<&std::path::Path>) -> Result<()> {
-    let id = critic::envs::resolve_id(env);
-    if critic::envs::is_native(id) {
+    if critic::envs::is_native(env) {
         return Ok(());
     }
+    let id = critic::envs::task_id(env);
     let known_mujoco = critic::envs::MUJOCO_SHORT_NAMES
         .iter()
         .any(|(_, full)| *full == id);
@@ -360,12 +365,16 @@ fn record(
     cli: &Cli,
 ) -> Result<()> {
     use rand::SeedableRng;
-    let id = critic::envs::resolve_id(env_name);
-    let native = critic::envs::is_native(id);
+    let id = critic::envs::task_id(env_name);
+    let native = critic::envs::is_classic(&id);
+    if !native {
+        // MuJoCo tasks record through Gymnasium's renderer, native or not.
+        start_python(cli.python_venv.as_deref())?;
+    }
     let skip = cli.frame_skip.unwrap_or(if native { 1 } else { 4 }) as usize;
     let scale = cli.record_scale.unwrap_or(if native { 1 } else { 2 }) as u32;
     // Frames per second of the env's own clock (Gymnasium's render_fps), divided by the skip.
-    let env_fps = match id {
+    let env_fps = match id.as_str() {
         "CartPole-v1" => 50,
         "Pendulum-v1" => 30,
         _ if critic::envs::MUJOCO_SHORT_NAMES

@@ -51,51 +51,131 @@ pub fn known_env_ids() -> Vec<&'static str> {
     native.chain(mujoco).collect()
 }
 
-/// The full id a name stands for: `"Walker2d"` becomes `"Walker2d-v5"`, other names stay.
-pub fn resolve_id(name: &str) -> &str {
-    MUJOCO_SHORT_NAMES
+/// The prefix that sends a name to the Gymnasium adapter even when critic has a native env of
+/// that id: `gym:Hopper-v5` (or `gym:Hopper`) is Gymnasium's Hopper through Python.
+pub const GYMNASIUM_PREFIX: &str = "gym:";
+
+/// The full id a name stands for: `"Walker2d"` becomes `"Walker2d-v5"`, `"gym:Hopper"`
+/// becomes `"gym:Hopper-v5"`; other names stay.
+pub fn resolve_id(name: &str) -> String {
+    let (prefix, rest) = match name.strip_prefix(GYMNASIUM_PREFIX) {
+        Some(rest) => (GYMNASIUM_PREFIX, rest),
+        None => ("", name),
+    };
+    let id = MUJOCO_SHORT_NAMES
         .iter()
-        .find(|(short, _)| *short == name)
-        .map_or(name, |(_, id)| *id)
+        .find(|(short, _)| *short == rest)
+        .map_or(rest, |(_, id)| *id);
+    format!("{prefix}{id}")
 }
 
-/// Whether `name` is one of the pure-Rust envs.
+/// The task a name stands for, whichever implementation runs it: [`resolve_id`] without the
+/// [`GYMNASIUM_PREFIX`] (`"gym:Hopper"` and `"Hopper"` are both `"Hopper-v5"`).
+pub fn task_id(name: &str) -> String {
+    let id = resolve_id(name);
+    match id.strip_prefix(GYMNASIUM_PREFIX) {
+        Some(rest) => rest.to_string(),
+        None => id,
+    }
+}
+
+/// Which implementation [`make`] uses for a name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EnvKind {
+    /// One of the pure-Rust classic-control envs ([`NATIVE_ENVS`]).
+    Classic,
+    /// A native MuJoCo env in Rust (feature `mujoco`), no Python.
+    NativeMujoco,
+    /// Gymnasium's env through the embedded Python (feature `gymnasium`).
+    Gymnasium,
+}
+
+impl std::fmt::Display for EnvKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            EnvKind::Classic => "native (pure Rust)",
+            EnvKind::NativeMujoco => "native MuJoCo (Rust, libmujoco 3.3.7, no Python)",
+            EnvKind::Gymnasium => "Gymnasium adapter (Python)",
+        })
+    }
+}
+
+/// The implementation [`make`] uses for `name`: a native env where critic has one (the
+/// MuJoCo ones with the `mujoco` feature), else Gymnasium; `gym:` names always Gymnasium.
+pub fn env_kind(name: &str) -> EnvKind {
+    let id = resolve_id(name);
+    if id.starts_with(GYMNASIUM_PREFIX) {
+        EnvKind::Gymnasium
+    } else if NATIVE_ENVS.iter().any(|s| s.id == id) {
+        EnvKind::Classic
+    } else if cfg!(feature = "mujoco") && MUJOCO_SHORT_NAMES.iter().any(|(_, full)| *full == id) {
+        EnvKind::NativeMujoco
+    } else {
+        EnvKind::Gymnasium
+    }
+}
+
+/// Whether `name` runs without Python: a classic env, or a native MuJoCo env.
 pub fn is_native(name: &str) -> bool {
-    NATIVE_ENVS.iter().any(|s| s.id == name)
+    env_kind(name) != EnvKind::Gymnasium
+}
+
+/// Whether `name` is one of the pure-Rust classic-control envs.
+pub fn is_classic(name: &str) -> bool {
+    env_kind(name) == EnvKind::Classic
 }
 
 /// Makes the env `name` with its time limit, as `gymnasium.make(name)` does.
 ///
-/// Native ids give the pure-Rust env. Any other name goes to Gymnasium through Python when the
-/// `gymnasium` feature is on (short MuJoCo names first become their `-v5` id).
+/// Classic ids give the pure-Rust env; MuJoCo tasks (`Hopper`, `Hopper-v5`, ...) the native
+/// MuJoCo env when the `mujoco` feature is on. Any other name, and any name spelt
+/// `gym:ID`, goes to Gymnasium through Python when the `gymnasium` feature is on.
 pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
     let id = resolve_id(name);
-    if let Some(spec) = NATIVE_ENVS.iter().find(|s| s.id == id) {
-        let env: Box<dyn Env> = match spec.id {
-            "CartPole-v1" => Box::new(TimeLimit::new(CartPole::new(), spec.max_episode_steps)),
-            "Pendulum-v1" => Box::new(TimeLimit::new(Pendulum::new(), spec.max_episode_steps)),
-            "MountainCarContinuous-v0" => Box::new(TimeLimit::new(
-                MountainCarContinuous::new(),
-                spec.max_episode_steps,
-            )),
-            "Acrobot-v1" => Box::new(TimeLimit::new(Acrobot::new(), spec.max_episode_steps)),
-            other => unreachable!("native env {other} has no constructor"),
-        };
-        return Ok(env);
+    match env_kind(&id) {
+        EnvKind::Classic => {
+            let spec = NATIVE_ENVS.iter().find(|s| s.id == id).expect("a classic id");
+            let env: Box<dyn Env> = match spec.id {
+                "CartPole-v1" => Box::new(TimeLimit::new(CartPole::new(), spec.max_episode_steps)),
+                "Pendulum-v1" => Box::new(TimeLimit::new(Pendulum::new(), spec.max_episode_steps)),
+                "MountainCarContinuous-v0" => Box::new(TimeLimit::new(
+                    MountainCarContinuous::new(),
+                    spec.max_episode_steps,
+                )),
+                "Acrobot-v1" => Box::new(TimeLimit::new(Acrobot::new(), spec.max_episode_steps)),
+                other => unreachable!("native env {other} has no constructor"),
+            };
+            Ok(env)
+        }
+        EnvKind::NativeMujoco => make_native_mujoco(&id),
+        EnvKind::Gymnasium => make_gymnasium(id.strip_prefix(GYMNASIUM_PREFIX).unwrap_or(&id)),
     }
-    make_gymnasium(id)
+}
+
+/// The time limit Gymnasium registers for its MuJoCo locomotion tasks.
+pub const MUJOCO_MAX_EPISODE_STEPS: usize = 1000;
+
+#[cfg(feature = "mujoco")]
+fn make_native_mujoco(id: &str) -> Result<Box<dyn Env>, EnvError> {
+    let env = crate::mujoco::MujocoEnv::new(id)?;
+    Ok(Box::new(TimeLimit::new(env, MUJOCO_MAX_EPISODE_STEPS)))
+}
+
+#[cfg(not(feature = "mujoco"))]
+fn make_native_mujoco(id: &str) -> Result<Box<dyn Env>, EnvError> {
+    unreachable!("{id} is native MuJoCo only with the `mujoco` feature")
 }
 
 /// Makes the env `name` as [`make`] does, but ready to [`Env::render`]: Gymnasium envs are made
-/// with `render_mode="rgb_array"` ([`crate::gymnasium::GymEnv::make_for_render`]). Native envs
-/// are the same as [`make`]'s (those that draw themselves always can). Rendering Gymnasium envs
+/// with `render_mode="rgb_array"` ([`crate::gymnasium::GymEnv::make_for_render`]), and so are
+/// the MuJoCo tasks (the native MuJoCo envs do not render; their dynamics are Gymnasium's).
+/// Classic envs are the same as [`make`]'s (they draw themselves). Rendering Gymnasium envs
 /// costs time, so train with [`make`] and record videos with this.
 pub fn make_for_render(name: &str) -> Result<Box<dyn Env>, EnvError> {
-    let id = resolve_id(name);
-    if is_native(id) {
-        return make(id);
+    if is_classic(name) {
+        return make(name);
     }
-    make_gymnasium_for_render(id)
+    make_gymnasium_for_render(&task_id(name))
 }
 
 #[cfg(feature = "gymnasium")]

@@ -86,8 +86,8 @@ pub(crate) enum Phase {
 /// The env's RNG, seeded on first use, and its episode phase.
 #[derive(Clone, Debug)]
 pub(crate) struct Episode {
-    rng: Option<ChaCha8Rng>,
-    phase: Phase,
+    pub(crate) rng: Option<ChaCha8Rng>,
+    pub(crate) phase: Phase,
 }
 
 impl Episode {
@@ -140,14 +140,14 @@ impl Episode {
 /// as a decimal string since JSON numbers cannot hold it).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct RngState {
+pub(crate) struct RngState {
     seed: String,
     stream: u64,
     word_pos: String,
 }
 
 impl RngState {
-    fn save(rng: &ChaCha8Rng) -> Self {
+    pub(crate) fn save(rng: &ChaCha8Rng) -> Self {
         Self {
             seed: rng.get_seed().iter().map(|b| format!("{b:02x}")).collect(),
             stream: rng.get_stream(),
@@ -155,7 +155,7 @@ impl RngState {
         }
     }
 
-    fn load(&self) -> Result<ChaCha8Rng, String> {
+    pub(crate) fn load(&self) -> Result<ChaCha8Rng, String> {
         let hex = self.seed.as_bytes();
         if hex.len() != 64 || !hex.iter().all(u8::is_ascii_hexdigit) {
             return Err(format!(
