@@ -12,10 +12,14 @@ use critic::device::Backend;
 use critic::run::create_fresh_run_dir;
 use indicatif::{ProgressBar, ProgressStyle};
 
+mod cli;
+
 /// Train vanilla policy gradient with K value steps (VPG-K) or PPO.
 ///
 /// Without --config, the preset for the algorithm and env is used (configs/ALGO/ENV.toml),
 /// else the paper's defaults. Flags override the config.
+///
+/// `critic bench --help`: measure env, rollout, update and end-to-end speed.
 #[derive(Parser, Debug)]
 #[command(name = "critic", version, about)]
 struct Cli {
@@ -156,6 +160,9 @@ fn resolve(cli: &Cli) -> Result<TrainConfig> {
 
 fn main() -> Result<()> {
     critic::alloc::keep_large_allocations_in_heap();
+    if std::env::args().nth(1).as_deref() == Some("bench") {
+        return cli::bench::main(std::env::args().skip(2));
+    }
     let cli = Cli::parse();
     if cli.list_envs {
         for id in critic::envs::known_env_ids() {

@@ -1,11 +1,23 @@
-//! Training on Gymnasium's real MuJoCo Hopper-v5 through the CLI, as a user runs it. Needs the
-//! venv of requirements.txt (`bash scripts/setup-python.sh`, which `scripts/test.sh` runs).
-#![cfg(feature = "gymnasium")]
+//! Training on MuJoCo's Hopper-v5 through the CLI, as a user runs it: the native env
+//! (`--env Hopper`) and Gymnasium's through Python (`--env gym:Hopper`). Needs the venv of
+//! requirements.txt (`bash scripts/setup-python.sh`, which `scripts/test.sh` runs).
+#![cfg(all(feature = "gymnasium", feature = "mujoco"))]
 
 use std::process::Command;
 
 #[test]
-fn a_short_vpg_run_on_hopper_v5_completes_and_writes_its_csv() {
+fn a_short_vpg_run_on_native_hopper_completes_and_records_through_gymnasium() {
+    short_run("Hopper", "native MuJoCo (Rust, libmujoco 3.3.7, no Python)");
+}
+
+#[test]
+fn a_short_vpg_run_on_gymnasiums_hopper_completes_and_records() {
+    short_run("gym:Hopper", "gymnasium 1.2.3");
+}
+
+/// Trains `env` for two iterations (the run says `announces` on stderr), checks the run
+/// folder, then records a GIF of the policy through Gymnasium's renderer.
+fn short_run(env: &str, announces: &str) {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("run");
     let output = Command::new(env!("CARGO_BIN_EXE_critic"))
@@ -15,7 +27,7 @@ fn a_short_vpg_run_on_hopper_v5_completes_and_writes_its_csv() {
             "--value-steps",
             "5",
             "--env",
-            "Hopper",
+            env,
             "--total-steps",
             "4096",
         ])
@@ -26,7 +38,7 @@ fn a_short_vpg_run_on_hopper_v5_completes_and_writes_its_csv() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
-    assert!(stderr.contains("gymnasium 1.2.3"), "{stderr}");
+    assert!(stderr.contains(announces), "{stderr}");
     let csv = std::fs::read_to_string(out.join("progress.csv")).unwrap();
     let rows: Vec<&str> = csv.lines().collect();
     assert_eq!(rows.len(), 3, "{csv}");
@@ -85,7 +97,7 @@ fn a_missing_venv_says_what_to_run() {
     let output = Command::new(env!("CARGO_BIN_EXE_critic"))
         .args([
             "--env",
-            "Hopper",
+            "gym:Hopper",
             "--total-steps",
             "10",
             "--python-venv",
@@ -101,18 +113,28 @@ fn a_missing_venv_says_what_to_run() {
     );
 }
 
-/// A Hopper-v5 run killed mid-way and resumed is the uninterrupted run, to the byte: the MuJoCo
-/// envs' physics, `np_random` and time-limit counters are restored exactly.
+/// A Hopper-v5 run killed mid-way and resumed is the uninterrupted run, to the byte: the
+/// native envs' physics, RNGs and time-limit counters are restored exactly.
 #[test]
-fn a_killed_hopper_run_resumes_exactly() {
+fn a_killed_native_hopper_run_resumes_exactly() {
+    killed_run_resumes_exactly("Hopper");
+}
+
+/// The same through Gymnasium: its envs' physics, `np_random` and time-limit counters.
+#[test]
+fn a_killed_gymnasium_hopper_run_resumes_exactly() {
+    killed_run_resumes_exactly("gym:Hopper");
+}
+
+fn killed_run_resumes_exactly(env: &str) {
     use std::os::unix::process::ExitStatusExt;
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("hopper.toml");
     std::fs::write(
         &cfg,
-        "env = \"Hopper\"\nnum_envs = 4\nnum_steps = 64\ntotal_steps = 1536\n\
+        format!("env = \"{env}\"\nnum_envs = 4\nnum_steps = 64\ntotal_steps = 1536\n\
          checkpoint_every = 512\neval_every = 768\neval_episodes = 1\n\
-         [algo]\nname = \"vpg\"\nvalue_steps = 3\n",
+         [algo]\nname = \"vpg\"\nvalue_steps = 3\n"),
     )
     .unwrap();
     let critic = |args: &[&std::ffi::OsStr], fault: Option<&str>| {
@@ -178,4 +200,22 @@ fn a_killed_hopper_run_resumes_exactly() {
             "{file} differs"
         );
     }
+}
+
+/// The native env runs no Python: a bad `--python-venv` does not matter to it.
+#[test]
+fn native_hopper_needs_no_python() {
+    let dir = tempfile::tempdir().unwrap();
+    let output = Command::new(env!("CARGO_BIN_EXE_critic"))
+        .args(["--env", "Hopper", "--total-steps", "2048", "--python-venv", "/nonexistent/venv"])
+        .arg("--out")
+        .arg(dir.path().join("run"))
+        .env_remove("CRITIC_VENV")
+        .env_remove("VIRTUAL_ENV")
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(output.status.success(), "{stderr}");
+    assert!(!stderr.contains("gymnasium 1.2.3"), "{stderr}");
 }

@@ -1,0 +1,3 @@
+//! Subcommands of the `critic` binary besides training (`critic --algo ...`).
+
+pub mod bench;
