@@ -231,3 +231,36 @@ fn records_a_gif_of_a_saved_cartpole_policy() {
         "{stderr}"
     );
 }
+
+#[test]
+fn bench_prints_its_table() {
+    let (ok, stdout, stderr) = critic(&[
+        "bench",
+        "--env",
+        "Pendulum-v1",
+        "--value-steps",
+        "5",
+        "--rounds",
+        "1",
+        "--iterations",
+        "1",
+        "--env-batches",
+        "1",
+        "--no-python",
+    ]);
+    assert!(ok, "{stderr}");
+    for line in [
+        "| raw env: Pendulum-v1 native, 1 thread |",
+        "| rollout with the policy |",
+        "| update |",
+        "| end to end (iteration wall time) |",
+        "core-seconds per iteration",
+    ] {
+        assert!(stdout.contains(line), "{line} missing from\n{stdout}");
+    }
+    let (ok, _, stderr) = critic(&["bench", "--env", "NoSuchEnv-v0", "--no-python"]);
+    assert!(
+        !ok && stderr.contains("not a native env") && stderr.contains("CartPole-v1"),
+        "{stderr}"
+    );
+}

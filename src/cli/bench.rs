@@ -184,6 +184,12 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
     let task = critic::envs::task_id(&args.env);
     let cores = std::thread::available_parallelism().map_or(1, usize::from);
 
+    if args.no_python && kind == EnvKind::Gymnasium {
+        bail!(
+            "`{id}` is not a native env (known: {}), and --no-python leaves out the Gymnasium adapter",
+            critic::envs::known_env_ids().join(", ")
+        );
+    }
     let python = if args.no_python {
         None
     } else {
