@@ -1,29 +1,175 @@
-//! A tanh for Burn's flex backend that avoids its slow scalar `tanh`.
+//! A tanh for Burn's flex backend: value and slope in one vectorised pass.
 //!
 //! Flex computes `tanh` element by element through scalar libm (about 2.1 ms for a
 //! `[2048, 64]` tensor on the reference machine), which dominates a full-batch step of a tanh
-//! MLP. `tanh(x) = 1 - 2 / (exp(2x) + 1)` costs one `exp` (flex's is about 5x faster than its
-//! `tanh`) and four vectorised arithmetic passes: about 0.4 ms (`cargo bench --bench
-//! elementwise`). The result is within 2.5e-7 of libm's `tanhf` everywhere (absolute error;
-//! exp overflow gives exactly +-1), and autodiff is given the derivative `1 - y^2` of the
-//! computed output directly, so the backward pass costs one multiply like Burn's own tanh.
+//! MLP; even `1 - 2 / (exp(2x) + 1)` from tensor ops costs five passes, one of them flex's scalar
+//! libm `exp`. Here one loop over the raw `f32` buffer computes `y = tanh(x)` and, when autodiff
+//! tracks `x`, the slope `1 - y^2` that the backward pass multiplies the gradient by (one
+//! multiply, as for Burn's own tanh). The loop is branch-free so that LLVM vectorises it (8 lanes
+//! where the CPU has AVX2, chosen at run time; without FMA, so both paths give the same bits).
 //!
-//! The derivative must not come from differentiating the `exp` formula: `d/dx exp(2x)` is
-//! `inf` once `x` passes about 44 (f32 overflow), and `0 * inf` makes the gradient NaN. So
-//! whenever `x` takes part in an autodiff graph ([`Tensor::is_tracked`], true for a layer's
-//! pre-activation, not only for leaf tensors), the value is computed on a detached copy and
-//! the slope is attached by hand.
+//! The formula is `tanh(a) = m / (m + 2)` with `m = expm1(2a)`, `a = |x|` clamped at 10, and the
+//! sign of `x` copied back. `expm1` is Cephes' `expf`: `2a = n ln2 + r` (Cody-Waite), a degree-5
+//! polynomial for `(e^r - 1 - r) / r^2`, and `2^n (e^r - 1) + (2^n - 1)`. Checked against libm's
+//! `tanhf` on every `f32` in `[0, 12]`: at most 1.8e-7 absolute and 3e-7 relative error (so tiny
+//! inputs keep their value), exactly +-1 from |x| = 9.02 on (where `tanhf` is +-1 too), -0 for
+//! -0, NaN for NaN.
+//!
+//! The derivative is never taken through the formula: with `exp` it would be `inf` once `x`
+//! passes about 44 (f32 overflow), and `0 * inf` makes the gradient NaN. The slope `1 - y^2` is
+//! 0 there. Other dtypes and backends use Burn's `tanh`, which has its exact derivative built in.
 
-use burn::tensor::Tensor;
+use std::mem::MaybeUninit;
 
-/// `tanh(x)` from `exp`, without gradient tracking.
-fn tanh_from_exp<const D: usize>(x: Tensor<D>) -> Tensor<D> {
-    x.mul_scalar(2.0)
-        .exp()
-        .add_scalar(1.0)
-        .recip()
-        .mul_scalar(-2.0)
-        .add_scalar(1.0)
+use burn::backend::autodiff::checkpoint::base::Checkpointer;
+use burn::backend::autodiff::checkpoint::strategy::{
+    BalancedCheckpointing, CheckpointStrategy, NoCheckpointing,
+};
+use burn::backend::autodiff::grads::Gradients;
+use burn::backend::autodiff::ops::{Backward, Ops, OpsKind, unary};
+use burn::backend::flex::FlexTensor;
+use burn::backend::ops::FloatTensorOps;
+use burn::backend::{
+    Autodiff, DispatchAutodiffContext, DispatchKindConversion, DispatchTensor, Flex,
+};
+use burn::tensor::{DType, GradientCheckpointingStrategy, Tensor, TensorData};
+
+/// Inputs are clamped to `[-CLAMP, CLAMP]`; `tanhf` is exactly +-1 from 9.0109 on.
+const CLAMP: f32 = 10.0;
+
+/// `tanh(x)` for one value; branch-free so that loops over it vectorise.
+#[inline(always)]
+fn tanh_f32(x: f32) -> f32 {
+    let a = x.abs();
+    // Not `min`: the comparison is false for NaN, which so stays NaN.
+    let a = if a > CLAMP { CLAMP } else { a };
+    let y = a + a;
+    // n = round(y / ln 2) by the 1.5 * 2^23 trick; y <= 20, so n <= 29.
+    let t = y * std::f32::consts::LOG2_E + 12_582_912.0;
+    let n = t - 12_582_912.0;
+    let ni = (t.to_bits() as i32).wrapping_sub(0x4B40_0000);
+    // r = y - n ln 2 in two parts (n * 0.693359375 is exact), |r| <= ln(2) / 2.
+    let r = y - n * 0.693_359_4 - n * -2.121_944_4e-4;
+    let mut p = 1.987_569_1e-4f32;
+    p = p * r + 1.398_199_9e-3;
+    p = p * r + 8.333_452e-3;
+    p = p * r + 4.166_579_6e-2;
+    p = p * r + 1.666_666_5e-1;
+    p = p * r + 5.000_000_1e-1;
+    let expm1_r = p * r * r + r;
+    let two_n = f32::from_bits((ni.wrapping_add(127) as u32).wrapping_shl(23));
+    let m = expm1_r * two_n + (two_n - 1.0);
+    (m / (m + 2.0)).copysign(x)
+}
+
+/// `v <- tanh(v)`.
+#[inline(always)]
+fn tanh_loop(v: &mut [f32]) {
+    for v in v.iter_mut() {
+        *v = tanh_f32(*v);
+    }
+}
+
+/// `v <- tanh(v)`, `slope <- 1 - tanh(v)^2`.
+#[inline(always)]
+fn tanh_slope_loop(v: &mut [f32], slope: &mut [MaybeUninit<f32>]) {
+    for (v, s) in v.iter_mut().zip(slope.iter_mut()) {
+        let y = tanh_f32(*v);
+        *v = y;
+        s.write(1.0 - y * y);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn tanh_loop_avx2(v: &mut [f32]) {
+    tanh_loop(v)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn tanh_slope_loop_avx2(v: &mut [f32], slope: &mut [MaybeUninit<f32>]) {
+    tanh_slope_loop(v, slope)
+}
+
+/// [`tanh_loop`], on 8 lanes where the CPU has them.
+fn tanh_in_place(v: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        return unsafe { tanh_loop_avx2(v) };
+    }
+    tanh_loop(v)
+}
+
+/// [`tanh_slope_loop`], on 8 lanes where the CPU has them; returns the slopes.
+fn tanh_slope_in_place(v: &mut [f32]) -> Vec<f32> {
+    let mut slope = Vec::with_capacity(v.len());
+    let spare = &mut slope.spare_capacity_mut()[..v.len()];
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2.
+        unsafe { tanh_slope_loop_avx2(v, spare) };
+    } else {
+        tanh_slope_loop(v, spare);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    tanh_slope_loop(v, spare);
+    // SAFETY: both loops wrote all v.len() slopes.
+    unsafe { slope.set_len(v.len()) };
+    slope
+}
+
+/// `tanh(x)`, and `1 - tanh(x)^2` if `with_slope`, of an `f32` flex tensor. Writes over `x`'s
+/// buffer when `x` has it to itself, else over a contiguous copy.
+fn forward(x: FlexTensor, with_slope: bool) -> (FlexTensor, Option<FlexTensor>) {
+    let layout = x.layout();
+    let n = layout.num_elements();
+    let mut y = if x.is_unique() && layout.is_contiguous() && layout.start_offset() == 0 {
+        x
+    } else {
+        FlexTensor::from_data(x.into_data())
+    };
+    let shape = y.layout().shape().clone();
+    let values = &mut y.storage_mut::<f32>()[..n];
+    if !with_slope {
+        tanh_in_place(values);
+        return (y, None);
+    }
+    let slope = tanh_slope_in_place(values);
+    (y, Some(FlexTensor::from_data(TensorData::new(slope, shape))))
+}
+
+/// The backward step: the output's gradient times the slope kept from the forward pass.
+#[derive(Debug)]
+struct TanhBackward;
+
+impl Backward<Flex, 1> for TanhBackward {
+    type State = FlexTensor;
+
+    fn backward(self, ops: Ops<FlexTensor, 1>, grads: &mut Gradients, _: &mut Checkpointer) {
+        let slope = ops.state;
+        unary::<Flex, _>(ops.parents, ops.node, grads, |grad| Flex::float_mul(grad, slope));
+    }
+}
+
+/// tanh of a flex tensor on an autodiff device with checkpoint strategy `C`.
+fn tracked<C: CheckpointStrategy, const D: usize>(x: DispatchTensor) -> Tensor<D>
+where
+    DispatchTensor: DispatchKindConversion<Autodiff<Flex, C>>,
+{
+    let x = <DispatchTensor as DispatchKindConversion<Autodiff<Flex, C>>>::try_into_backend(x)
+        .expect("an autodiff flex float tensor")
+        .float();
+    let (x, node) = x.into_parts();
+    let y = match TanhBackward.prepare::<C>([node]).compute_bound().stateful() {
+        OpsKind::Tracked(prep) => {
+            let (y, slope) = forward(x, true);
+            prep.finish(slope.expect("slope"), y)
+        }
+        OpsKind::UnTracked(prep) => prep.finish(forward(x, false).0),
+    };
+    Tensor::from_primitive::<Autodiff<Flex, C>>(y)
 }
 
 /// Hyperbolic tangent, elementwise, differentiable.
@@ -31,22 +177,26 @@ fn tanh_from_exp<const D: usize>(x: Tensor<D>) -> Tensor<D> {
 /// # Shapes
 /// Any; the output has the input's shape.
 pub fn tanh<const D: usize>(x: Tensor<D>) -> Tensor<D> {
-    // The exp formula only pays on flex, whose own tanh is scalar libm; GPU backends and
-    // ndarray have a fast tanh with its exact derivative built in.
-    if !crate::device::Backend::is_flex(&x.device()) {
+    // The one-pass kernel is for flex's f32 tensors; GPU backends and ndarray have a fast tanh
+    // with its exact derivative built in.
+    if !crate::device::Backend::is_flex(&x.device()) || x.dtype() != DType::F32 {
         return x.tanh();
     }
-    if !x.is_tracked() {
-        return tanh_from_exp(x);
+    let x = x.into_dispatch();
+    match x.autodiff {
+        DispatchAutodiffContext::Disabled => {
+            let x = <DispatchTensor as DispatchKindConversion<Flex>>::try_into_backend(x)
+                .expect("a flex float tensor")
+                .float();
+            Tensor::from_primitive::<Flex>(forward(x, false).0)
+        }
+        DispatchAutodiffContext::Enabled(GradientCheckpointingStrategy::Disabled) => {
+            tracked::<NoCheckpointing, D>(x)
+        }
+        DispatchAutodiffContext::Enabled(GradientCheckpointingStrategy::Balanced) => {
+            tracked::<BalancedCheckpointing, D>(x)
+        }
     }
-    // Value and slope on the inner backend: no graph bookkeeping for these passes.
-    let y = tanh_from_exp(x.clone().without_autodiff());
-    let slope = (y.clone() * y.clone()).neg().add_scalar(1.0);
-    let (y, slope) = (y.autodiff(), slope.autodiff());
-    let x_const = x.clone().detach();
-    // The value is exactly y (x - x_const is exactly 0); the derivative with respect to x is
-    // 1 - y^2, which is 0, not NaN, where exp overflowed.
-    y + (x - x_const) * slope
 }
 
 #[cfg(test)]
@@ -69,6 +219,89 @@ mod tests {
                 "tanh({x}) = {y}, libm {}",
                 x.tanh()
             );
+        }
+    }
+
+    /// A sweep of the whole positive f32 range up to 12 (every 61st value), then tanh's
+    /// oddness, against libm: the tests above only sample it.
+    #[test]
+    fn kernel_matches_libm_tanh_across_the_f32_range() {
+        let end = 12.0f32.to_bits();
+        for bits in (0..=end).step_by(61).chain([end, 9.0f32.to_bits()]) {
+            let x = f32::from_bits(bits);
+            let (y, want) = (tanh_f32(x), x.tanh());
+            assert!((y - want).abs() <= 2.5e-7, "tanh({x}) = {y}, libm {want}");
+            assert!(
+                (y - want).abs() <= 3.5e-7 * want.abs(),
+                "tanh({x}) = {y}, libm {want}: relative error"
+            );
+            assert_eq!(tanh_f32(-x).to_bits(), (-y).to_bits(), "tanh(-{x})");
+        }
+    }
+
+    #[test]
+    fn exactly_one_from_the_clamp_on_nan_stays_nan() {
+        let xs = [
+            -f32::INFINITY,
+            -1e30,
+            -60.0,
+            -CLAMP,
+            -9.02,
+            9.02,
+            CLAMP,
+            CLAMP.next_up(),
+            45.0,
+            f32::MAX,
+            f32::INFINITY,
+            f32::NAN,
+            -0.0,
+        ];
+        let device = Device::flex().autodiff();
+        let x = Tensor::<1>::from_data(TensorData::new(xs.to_vec(), [xs.len()]), &device)
+            .require_grad();
+        let y = tanh(x.clone());
+        let grads = y.clone().sum().backward();
+        let y = crate::tensor::to_f32s(y);
+        let g = crate::tensor::to_f32s(x.grad(&grads).expect("gradient"));
+        for i in 0..xs.len() - 2 {
+            assert_eq!(y[i], xs[i].signum(), "tanh({})", xs[i]);
+            assert_eq!(y[i], xs[i].tanh(), "libm tanh({})", xs[i]);
+            assert_eq!(g[i], 0.0, "d tanh({})", xs[i]);
+        }
+        let nan = xs.len() - 2;
+        assert!(y[nan].is_nan() && g[nan].is_nan(), "tanh(NaN) = {}, slope {}", y[nan], g[nan]);
+        assert_eq!(y[nan + 1].to_bits(), (-0.0f32).to_bits(), "tanh(-0)");
+        assert_eq!(g[nan + 1], 1.0);
+        // Without autodiff too (the in-place path).
+        let t = Tensor::<1>::from_data(TensorData::new(xs.to_vec(), [xs.len()]), &Device::flex());
+        let y2 = crate::tensor::to_f32s(tanh(t));
+        assert!(y2[nan].is_nan());
+        for i in (0..xs.len()).filter(|i| *i != nan) {
+            assert_eq!(y2[i].to_bits(), y[i].to_bits());
+        }
+    }
+
+    /// The AVX2 loop and the portable one give the same bits (no FMA, same operations), so a
+    /// run repeats on any x86-64 machine.
+    #[test]
+    fn vector_widths_agree_bit_for_bit() {
+        let xs: Vec<f32> = (0..10_001)
+            .map(|i| (i as f32 - 5000.0) * 0.0023)
+            .chain([f32::NAN, 1e-40, -0.0, 50.0])
+            .collect();
+        let mut portable = xs.clone();
+        let mut slope = vec![MaybeUninit::uninit(); xs.len()];
+        tanh_slope_loop(&mut portable, &mut slope);
+        let mut fast = xs.clone();
+        let fast_slope = tanh_slope_in_place(&mut fast);
+        let mut fast_y_only = xs.clone();
+        tanh_in_place(&mut fast_y_only);
+        for i in 0..xs.len() {
+            // SAFETY: tanh_slope_loop wrote every slope.
+            let s = unsafe { slope[i].assume_init() };
+            assert_eq!(portable[i].to_bits(), fast[i].to_bits(), "tanh({})", xs[i]);
+            assert_eq!(portable[i].to_bits(), fast_y_only[i].to_bits(), "tanh({})", xs[i]);
+            assert_eq!(s.to_bits(), fast_slope[i].to_bits(), "slope at {}", xs[i]);
         }
     }
 
