@@ -20,11 +20,17 @@ pub const MAX_NUM_ENVS: usize = 1024;
 pub const MAX_BATCH_SIZE: usize = 1 << 22;
 /// The most kernel threads a run may ask for.
 pub const MAX_CPU_THREADS: usize = 256;
+/// The most env threads a run may ask for.
+pub const MAX_ENV_THREADS: usize = 256;
 /// Evaluation episodes of an env without a time limit are cut after this many steps, unless
 /// `eval_max_episode_steps` says otherwise.
 pub const DEFAULT_EVAL_MAX_EPISODE_STEPS: usize = 10_000;
 /// Actor's `log_std_init` must lie in this range (a standard deviation of about 5e-5 to 7.4).
 pub const LOG_STD_INIT_RANGE: std::ops::RangeInclusive<f64> = -10.0..=2.0;
+
+/// The keys that change only how fast a run goes, never what it computes: a resume may set
+/// them otherwise than the run had them, and runs that differ only in them are the same run.
+pub const SPEED_KEYS: [&str; 1] = ["env_threads"];
 
 /// Everything that defines a training run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -82,6 +88,11 @@ pub struct TrainConfig {
     /// thread hand-offs cost more than they save (`cargo bench --bench vpg_update`). Larger
     /// networks may gain from more.
     pub cpu_threads: usize,
+    /// Threads the envs step on (0: one per core; 1: in the training thread, one env after
+    /// the other; at most [`MAX_ENV_THREADS`], and never more than `num_envs` are started).
+    /// The run is the same, bit for bit, for any value: it only changes the speed, so a resume
+    /// may change it. Gymnasium (Python) envs always step in the training thread.
+    pub env_threads: usize,
 }
 
 impl Default for TrainConfig {
@@ -110,6 +121,7 @@ impl Default for TrainConfig {
             tensorboard: true,
             device: Backend::Flex,
             cpu_threads: 1,
+            env_threads: 0,
         }
     }
 }
@@ -232,6 +244,13 @@ impl TrainConfig {
                 "cpu_threads must be at most {MAX_CPU_THREADS} (got {}; 0 means one per core, \
                  1 is fastest for the paper's networks)",
                 self.cpu_threads
+            ));
+        }
+        if self.env_threads > MAX_ENV_THREADS {
+            return bad(format!(
+                "env_threads must be at most {MAX_ENV_THREADS} (got {}; 0 means one per core, \
+                 1 steps the envs in the training thread)",
+                self.env_threads
             ));
         }
         for (name, v) in [
@@ -469,6 +488,13 @@ mod tests {
             ),
             (
                 TrainConfig {
+                    env_threads: 1000,
+                    ..Default::default()
+                },
+                "env_threads must be at most 256",
+            ),
+            (
+                TrainConfig {
                     num_envs: 100_000,
                     ..Default::default()
                 },
@@ -539,6 +565,7 @@ mod tests {
                 log_std_init in -10.0f64..=2.0,
                 every in (0u64..1u64 << 40, 1usize..20, 0usize..100_000, 0u64..1u64 << 40),
                 cpu_threads in 0usize..=MAX_CPU_THREADS,
+                env_threads in 0usize..=MAX_ENV_THREADS,
                 tensorboard: bool,
             ) {
                 let c = TrainConfig {
@@ -565,6 +592,7 @@ mod tests {
                     tensorboard,
                     device: Backend::Flex,
                     cpu_threads,
+                    env_threads,
                 };
                 prop_assume!(c.validate().is_ok());
                 let back = TrainConfig::from_toml(&c.to_toml(), "round trip").unwrap();

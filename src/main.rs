@@ -48,6 +48,10 @@ struct Cli {
     /// cuda:N (the last ones need their cargo feature).
     #[arg(long, value_name = "DEVICE")]
     device: Option<String>,
+    /// Threads the envs step on (0: one per core; 1: in the training thread). Only the speed
+    /// changes, never the results, so a resume may change it.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=critic::config::MAX_ENV_THREADS as u64))]
+    env_threads: Option<u64>,
     /// The Python venv holding gymnasium[mujoco] (default: $CRITIC_VENV, $VIRTUAL_ENV, or a
     /// `.venv` in this folder or above it).
     #[arg(long, value_name = "PATH")]
@@ -146,6 +150,9 @@ fn resolve(cli: &Cli) -> Result<TrainConfig> {
     }
     if let Some(steps) = cli.total_steps {
         config.total_steps = steps;
+    }
+    if let Some(threads) = cli.env_threads {
+        config.env_threads = threads as usize;
     }
     if let Some(device) = &cli.device {
         config.device = Backend::parse(device).map_err(anyhow::Error::msg)?;

@@ -113,6 +113,7 @@ impl Trainer {
                 envs.num_envs()
             )));
         }
+        envs.set_threads(config.env_threads)?;
         let obs_space = envs.observation_space().clone();
         if !matches!(obs_space, Space::Box(_)) {
             return Err(TrainError::Setup(format!(
@@ -452,7 +453,9 @@ impl Trainer {
     /// episodes instead; the report lists them.
     pub fn restore(&mut self, dir: &Path) -> Result<RestoreReport, TrainError> {
         let saved = TrainConfig::load(&dir.join(ckpt::CONFIG_FILE))?;
-        if let Some(key) = crate::config::first_difference(&saved, &self.config, &["total_steps"]) {
+        if let Some(key) =
+            crate::config::first_difference(&saved, &self.config, &resume_may_change())
+        {
             return Err(TrainError::Setup(format!(
                 "the checkpoint {} was saved with another config: `{key}` differs",
                 dir.display()
@@ -556,6 +559,14 @@ impl Trainer {
             fresh_envs,
         })
     }
+}
+
+/// The config keys a resume may change: `total_steps` (to extend the run) and the keys that
+/// only change the speed ([`crate::config::SPEED_KEYS`]).
+pub(crate) fn resume_may_change() -> Vec<&'static str> {
+    let mut keys = vec!["total_steps"];
+    keys.extend(crate::config::SPEED_KEYS);
+    keys
 }
 
 /// Seeds of envs that start fresh episodes on a resume are derived from the run seed plus this.

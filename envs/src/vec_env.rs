@@ -74,18 +74,86 @@ impl VecEnvState {
 /// (as Gymnasium's `RecordEpisodeStatistics`, reported in [`VecStep::episodes`]), so the envs
 /// need neither wrapper. [`VecEnv::save_state`] and [`VecEnv::load_state`] save and restore the
 /// whole vector, so that a run can resume exactly.
+///
+/// [`VecEnv::set_threads`] steps the envs in parallel on a persistent pool of threads; the
+/// results do not depend on the number of threads.
 pub struct VecEnv {
-    envs: Vec<Box<dyn Env>>,
+    slots: Vec<Slot>,
     obs_dim: usize,
     /// The envs' shared action space, which actions are clipped into.
     action_space: Space,
-    steps: Vec<u64>,
-    /// Return and length of each env's current episode so far.
-    episode_returns: Vec<f64>,
-    episode_lengths: Vec<usize>,
     started: bool,
-    /// Some env calls into Python: step the vector under one attachment to the interpreter.
+    /// Some env calls into Python: step the vector under one attachment to the interpreter,
+    /// in the calling thread.
     python: bool,
+    /// The threads [`VecEnv::step`] steps the envs on; `None`: in the calling thread.
+    pool: Option<rayon::ThreadPool>,
+}
+
+/// One env of a vector with its own counters, so that envs can step on separate threads.
+struct Slot {
+    env: Box<dyn Env>,
+    /// Env steps this env has taken since the run started.
+    steps: u64,
+    /// Return and length of this env's current episode so far.
+    episode_return: f64,
+    episode_length: usize,
+}
+
+/// What one env's step gives the vector.
+struct EnvStep {
+    /// The observation to act on next (the reset one where the episode ended).
+    obs: Vec<f64>,
+    reward: f64,
+    terminated: bool,
+    truncated: bool,
+    final_obs: Option<Vec<f64>>,
+    episode: Option<EpisodeStats>,
+}
+
+impl Slot {
+    /// Steps env `index` with `action` (clipped into `space` first), resetting it if its
+    /// episode ends.
+    fn step(&mut self, index: usize, action: &Action, space: &Space) -> Result<EnvStep, EnvError> {
+        let env = &mut self.env;
+        let clipped = space
+            .clip_action(action)
+            .map_err(|reason| EnvError::InvalidAction {
+                env: env.id().to_string(),
+                reason: format!("env {index} of the vector: {reason}"),
+            })?;
+        let step = env.step(&clipped)?;
+        self.steps += 1;
+        let at = self.steps;
+        check_step(&**env, index, at, &step)?;
+        self.episode_return += step.reward;
+        self.episode_length += 1;
+        if step.done() {
+            let episode = Some(EpisodeStats {
+                episode_return: std::mem::take(&mut self.episode_return),
+                length: std::mem::take(&mut self.episode_length),
+            });
+            let reset = env.reset(None)?;
+            check_observation(&**env, index, at, &reset.obs)?;
+            Ok(EnvStep {
+                obs: reset.obs,
+                reward: step.reward,
+                terminated: step.terminated,
+                truncated: step.truncated,
+                final_obs: Some(step.obs),
+                episode,
+            })
+        } else {
+            Ok(EnvStep {
+                obs: step.obs,
+                reward: step.reward,
+                terminated: step.terminated,
+                truncated: step.truncated,
+                final_obs: None,
+                episode: None,
+            })
+        }
+    }
 }
 
 impl VecEnv {
@@ -116,23 +184,66 @@ impl VecEnv {
             }
         }
         let obs_dim = obs_space.flat_dim();
-        let n = envs.len();
         let python = envs.iter().any(|e| e.uses_python());
+        let slots = envs
+            .into_iter()
+            .map(|env| Slot {
+                env,
+                steps: 0,
+                episode_return: 0.0,
+                episode_length: 0,
+            })
+            .collect();
         Ok(Self {
-            envs,
+            slots,
             obs_dim,
-            action_space: act_space.clone(),
-            steps: vec![0; n],
-            episode_returns: vec![0.0; n],
-            episode_lengths: vec![0; n],
+            action_space: act_space,
             started: false,
             python,
+            pool: None,
         })
+    }
+
+    /// Steps the envs on a persistent pool of `threads` threads from now on (0: one per core),
+    /// never more threads than envs. 1 steps them one after the other in the calling thread,
+    /// as a new vector does. Envs that call into Python (Gymnasium envs) always step in the
+    /// calling thread, in order: the interpreter lock would let only one of them run at a time.
+    ///
+    /// Whatever the thread count, [`VecEnv::step`] returns the same results: each env steps
+    /// alone (envs share no state) and the results are put together in env order; of several
+    /// envs that fail in one step, the error of the lowest index is returned.
+    ///
+    /// Returns an error, and keeps stepping as before, if the threads cannot be started.
+    pub fn set_threads(&mut self, threads: usize) -> Result<(), EnvError> {
+        let threads = match threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            n => n,
+        }
+        .min(self.slots.len());
+        if threads <= 1 || self.python {
+            self.pool = None;
+            return Ok(());
+        }
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("critic-env-{i}"))
+            .build()
+            .map_err(|e| EnvError::Other {
+                env: self.id().to_string(),
+                message: format!("cannot start {threads} threads to step the envs on: {e}"),
+            })?;
+        self.pool = Some(pool);
+        Ok(())
+    }
+
+    /// The threads [`VecEnv::step`] steps the envs on (1: the calling thread).
+    pub fn threads(&self) -> usize {
+        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
     }
 
     /// Number of envs.
     pub fn num_envs(&self) -> usize {
-        self.envs.len()
+        self.slots.len()
     }
 
     /// Elements per observation.
@@ -142,17 +253,17 @@ impl VecEnv {
 
     /// The envs' shared observation space.
     pub fn observation_space(&self) -> &Space {
-        self.envs[0].observation_space()
+        self.slots[0].env.observation_space()
     }
 
     /// The envs' shared action space.
     pub fn action_space(&self) -> &Space {
-        self.envs[0].action_space()
+        self.slots[0].env.action_space()
     }
 
     /// The envs' id.
     pub fn id(&self) -> &str {
-        self.envs[0].id()
+        self.slots[0].env.id()
     }
 
     /// Resets every env, env `i` with seed `seed + i` (see [`env_seeds`]); returns the first
@@ -162,15 +273,17 @@ impl VecEnv {
     }
 
     fn reset_all(&mut self, seed: u64) -> Result<Vec<f64>, EnvError> {
-        let seeds = env_seeds(seed, self.envs.len());
-        let mut obs = Vec::with_capacity(self.envs.len() * self.obs_dim);
-        for (index, (env, seed)) in self.envs.iter_mut().zip(seeds).enumerate() {
-            let reset = env.reset(Some(seed))?;
-            check_observation(&**env, index, self.steps[index], &reset.obs)?;
+        let seeds = env_seeds(seed, self.slots.len());
+        let mut obs = Vec::with_capacity(self.slots.len() * self.obs_dim);
+        for (index, (slot, seed)) in self.slots.iter_mut().zip(seeds).enumerate() {
+            let reset = slot.env.reset(Some(seed))?;
+            check_observation(&*slot.env, index, slot.steps, &reset.obs)?;
             obs.extend_from_slice(&reset.obs);
         }
-        self.episode_returns.fill(0.0);
-        self.episode_lengths.fill(0);
+        for slot in &mut self.slots {
+            slot.episode_return = 0.0;
+            slot.episode_length = 0;
+        }
         self.started = true;
         Ok(obs)
     }
@@ -180,14 +293,18 @@ impl VecEnv {
     /// Box actions are clipped into the action space's bounds first; one with the wrong number
     /// of values is an [`EnvError::InvalidAction`].
     ///
-    /// When the envs call into Python (Gymnasium envs), the whole vector steps under one
-    /// attachment to the interpreter.
+    /// The envs step on the vector's threads (see [`VecEnv::set_threads`]); the result is the
+    /// same for any number of threads. When the envs call into Python (Gymnasium envs), the
+    /// whole vector steps in the calling thread under one attachment to the interpreter.
+    ///
+    /// On an error (the lowest failing env's), other envs may have stepped or not: reset the
+    /// vector (or load a saved state) before stepping it again.
     pub fn step(&mut self, actions: &[Action]) -> Result<VecStep, EnvError> {
         with_python_attached(self.python, || self.step_all(actions))
     }
 
     fn step_all(&mut self, actions: &[Action]) -> Result<VecStep, EnvError> {
-        let n = self.envs.len();
+        let n = self.slots.len();
         if !self.started {
             return Err(EnvError::NeedsReset {
                 env: self.id().to_string(),
@@ -203,45 +320,54 @@ impl VecEnv {
                 ),
             });
         }
-        let mut out = VecStep {
-            obs: Vec::with_capacity(n * self.obs_dim),
-            rewards: Vec::with_capacity(n),
-            terminated: Vec::with_capacity(n),
-            truncated: Vec::with_capacity(n),
-            final_obs: vec![None; n],
-            episodes: vec![None; n],
-        };
-        for (index, (env, action)) in self.envs.iter_mut().zip(actions).enumerate() {
-            let clipped = self.action_space.clip_action(action).map_err(|reason| {
-                EnvError::InvalidAction {
-                    env: env.id().to_string(),
-                    reason: format!("env {index} of the vector: {reason}"),
-                }
-            })?;
-            let step = env.step(&clipped)?;
-            self.steps[index] += 1;
-            let at = self.steps[index];
-            check_step(&**env, index, at, &step)?;
-            self.episode_returns[index] += step.reward;
-            self.episode_lengths[index] += 1;
-            out.rewards.push(step.reward);
-            out.terminated.push(step.terminated);
-            out.truncated.push(step.truncated);
-            if step.done() {
-                out.episodes[index] = Some(EpisodeStats {
-                    episode_return: std::mem::take(&mut self.episode_returns[index]),
-                    length: std::mem::take(&mut self.episode_lengths[index]),
+        let space = &self.action_space;
+        let steps: Vec<EnvStep> = match &self.pool {
+            None => self
+                .slots
+                .iter_mut()
+                .zip(actions)
+                .enumerate()
+                .map(|(index, (slot, action))| slot.step(index, action, space))
+                .collect::<Result<_, _>>()?,
+            Some(pool) => {
+                use rayon::prelude::*;
+                let results: Vec<Result<EnvStep, EnvError>> = pool.install(|| {
+                    self.slots
+                        .par_iter_mut()
+                        .zip(actions)
+                        .enumerate()
+                        .with_max_len(1)
+                        .map(|(index, (slot, action))| slot.step(index, action, space))
+                        .collect()
                 });
-                out.final_obs[index] = Some(step.obs);
-                let reset = env.reset(None)?;
-                check_observation(&**env, index, at, &reset.obs)?;
-                out.obs.extend_from_slice(&reset.obs);
-            } else {
-                out.obs.extend_from_slice(&step.obs);
+                // In env order, so that the lowest failing env's error is the one returned.
+                results.into_iter().collect::<Result<_, _>>()?
             }
-        }
-        Ok(out)
+        };
+        Ok(assemble(steps, self.obs_dim))
     }
+}
+
+/// The envs' steps, in env order, as one [`VecStep`].
+fn assemble(steps: Vec<EnvStep>, obs_dim: usize) -> VecStep {
+    let n = steps.len();
+    let mut out = VecStep {
+        obs: Vec::with_capacity(n * obs_dim),
+        rewards: Vec::with_capacity(n),
+        terminated: Vec::with_capacity(n),
+        truncated: Vec::with_capacity(n),
+        final_obs: Vec::with_capacity(n),
+        episodes: Vec::with_capacity(n),
+    };
+    for step in steps {
+        out.obs.extend_from_slice(&step.obs);
+        out.rewards.push(step.reward);
+        out.terminated.push(step.terminated);
+        out.truncated.push(step.truncated);
+        out.final_obs.push(step.final_obs);
+        out.episodes.push(step.episode);
+    }
+    out
 }
 
 impl VecEnv {
@@ -251,15 +377,15 @@ impl VecEnv {
     pub fn save_state(&self) -> Result<VecEnvState, EnvError> {
         with_python_attached(self.python, || {
             let envs = self
-                .envs
+                .slots
                 .iter()
-                .map(|env| env.save_state())
+                .map(|slot| slot.env.save_state())
                 .collect::<Result<Vec<_>, _>>()?;
             Ok(VecEnvState {
-                ids: self.envs.iter().map(|e| e.id().to_string()).collect(),
-                steps: self.steps.clone(),
-                episode_returns: self.episode_returns.clone(),
-                episode_lengths: self.episode_lengths.clone(),
+                ids: self.slots.iter().map(|s| s.env.id().to_string()).collect(),
+                steps: self.slots.iter().map(|s| s.steps).collect(),
+                episode_returns: self.slots.iter().map(|s| s.episode_return).collect(),
+                episode_lengths: self.slots.iter().map(|s| s.episode_length).collect(),
                 started: self.started,
                 envs,
             })
@@ -280,7 +406,7 @@ impl VecEnv {
         state: &VecEnvState,
         fresh_seed: u64,
     ) -> Result<Vec<(usize, Vec<f64>)>, EnvError> {
-        let n = self.envs.len();
+        let n = self.slots.len();
         let mismatch = |message: String| EnvError::Other {
             env: self.id().to_string(),
             message: format!("cannot load the saved vector state: {message}"),
@@ -298,33 +424,33 @@ impl VecEnv {
                 )));
             }
         }
-        for (i, (env, id)) in self.envs.iter().zip(&state.ids).enumerate() {
-            if env.id() != id {
+        for (i, (slot, id)) in self.slots.iter().zip(&state.ids).enumerate() {
+            if slot.env.id() != id {
                 return Err(mismatch(format!(
                     "env {i} was `{id}` when saved, here it is `{}`",
-                    env.id()
+                    slot.env.id()
                 )));
             }
         }
         with_python_attached(self.python, || {
             let mut fresh = Vec::new();
             for (i, saved) in state.envs.iter().enumerate() {
-                let env = &mut self.envs[i];
+                let slot = &mut self.slots[i];
                 match saved {
                     Some(saved) => {
-                        env.load_state(saved)?;
-                        self.episode_returns[i] = state.episode_returns[i];
-                        self.episode_lengths[i] = state.episode_lengths[i];
+                        slot.env.load_state(saved)?;
+                        slot.episode_return = state.episode_returns[i];
+                        slot.episode_length = state.episode_lengths[i];
                     }
                     None => {
-                        let reset = env.reset(Some(fresh_seed.wrapping_add(i as u64)))?;
-                        check_observation(&**env, i, state.steps[i], &reset.obs)?;
-                        self.episode_returns[i] = 0.0;
-                        self.episode_lengths[i] = 0;
+                        let reset = slot.env.reset(Some(fresh_seed.wrapping_add(i as u64)))?;
+                        check_observation(&*slot.env, i, state.steps[i], &reset.obs)?;
+                        slot.episode_return = 0.0;
+                        slot.episode_length = 0;
                         fresh.push((i, reset.obs));
                     }
                 }
-                self.steps[i] = state.steps[i];
+                slot.steps = state.steps[i];
             }
             self.started = state.started;
             Ok(fresh)

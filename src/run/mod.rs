@@ -116,7 +116,8 @@ pub fn run(
 
 /// Continues the run in `out_dir` from its latest checkpoint (from the start if it has none),
 /// with `config`, which must be the run's own config (`config.toml`) but for a larger
-/// `total_steps`, which extends the run. The resumed run gives the same `progress.csv` rows and
+/// `total_steps`, which extends the run, and for the keys that only change the speed
+/// ([`crate::config::SPEED_KEYS`]). The resumed run gives the same `progress.csv` rows and
 /// the same networks as the uninterrupted run would have; envs whose state could not be saved
 /// start fresh episodes (a warning on stderr, a note in `status.json`).
 pub fn resume(
@@ -183,7 +184,7 @@ pub fn resume(
         .ok()
         .and_then(|c| c.last().map(|(_, w)| *w))
         .unwrap_or(0.0);
-    if config.total_steps != saved.total_steps {
+    if *config != saved {
         write_durably(&out_dir.join(CONFIG_FILE), config.to_toml().as_bytes())?;
     }
     let events = config
@@ -212,7 +213,7 @@ fn check_resume_config(
     saved: &TrainConfig,
     asked: &TrainConfig,
 ) -> Result<(), TrainError> {
-    if let Some(key) = first_difference(saved, asked, &["total_steps"]) {
+    if let Some(key) = first_difference(saved, asked, &crate::trainer::resume_may_change()) {
         return Err(TrainError::Setup(format!(
             "cannot resume {}: `{key}` differs (the run has {}, this asks for {}); \
              config.toml is the run's identity, so start a new run (another --out) to change it",
