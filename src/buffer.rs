@@ -148,6 +148,20 @@ impl RolloutBuffer {
         self.final_values.extend_from_slice(final_values);
     }
 
+    /// Sets the critic's values of a full buffer's observations and, for truncated steps, of
+    /// their final observations (0 elsewhere), both `[steps * envs]`: the trainer stores the
+    /// steps with values 0 and computes all values in one forward after the rollout.
+    ///
+    /// # Panics
+    /// If the buffer is not full or a slice has the wrong length.
+    pub fn set_values(&mut self, values: &[f64], final_values: &[f64]) {
+        assert!(self.is_full(), "values are set on a full rollout");
+        assert_eq!(values.len(), self.len());
+        assert_eq!(final_values.len(), self.len());
+        self.values.copy_from_slice(values);
+        self.final_values.copy_from_slice(final_values);
+    }
+
     /// GAE advantages and value targets, given the values of the observations that follow
     /// the last step (`[envs]`).
     ///

@@ -30,7 +30,7 @@ pub const LOG_STD_INIT_RANGE: std::ops::RangeInclusive<f64> = -10.0..=2.0;
 
 /// The keys that change only how fast a run goes, never what it computes: a resume may set
 /// them otherwise than the run had them, and runs that differ only in them are the same run.
-pub const SPEED_KEYS: [&str; 1] = ["env_threads"];
+pub const SPEED_KEYS: [&str; 2] = ["env_threads", "overlap"];
 
 /// Everything that defines a training run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -93,6 +93,11 @@ pub struct TrainConfig {
     /// The run is the same, bit for bit, for any value: it only changes the speed, so a resume
     /// may change it. Gymnasium (Python) envs always step in the training thread.
     pub env_threads: usize,
+    /// Run the critic's steps of each iteration on a thread of their own while the next
+    /// iteration's rollout is collected (the rollout needs only the actor, and the advantages
+    /// are fixed before the update). The run is the same, bit for bit, either way; off runs
+    /// the same steps one after the other. A resume may change it.
+    pub overlap: bool,
 }
 
 impl Default for TrainConfig {
@@ -122,6 +127,7 @@ impl Default for TrainConfig {
             device: Backend::Flex,
             cpu_threads: 1,
             env_threads: 0,
+            overlap: true,
         }
     }
 }
@@ -566,6 +572,7 @@ mod tests {
                 every in (0u64..1u64 << 40, 1usize..20, 0usize..100_000, 0u64..1u64 << 40),
                 cpu_threads in 0usize..=MAX_CPU_THREADS,
                 env_threads in 0usize..=MAX_ENV_THREADS,
+                overlap: bool,
                 tensorboard: bool,
             ) {
                 let c = TrainConfig {
@@ -593,6 +600,7 @@ mod tests {
                     device: Backend::Flex,
                     cpu_threads,
                     env_threads,
+                    overlap,
                 };
                 prop_assume!(c.validate().is_ok());
                 let back = TrainConfig::from_toml(&c.to_toml(), "round trip").unwrap();

@@ -52,6 +52,10 @@ struct Cli {
     /// changes, never the results, so a resume may change it.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=critic::config::MAX_ENV_THREADS as u64))]
     env_threads: Option<u64>,
+    /// Run the critic's steps while the next rollout is collected (default true). Only the
+    /// speed changes, never the results, so a resume may change it.
+    #[arg(long, value_name = "BOOL", action = clap::ArgAction::Set)]
+    overlap: Option<bool>,
     /// The Python venv holding gymnasium[mujoco] (default: $CRITIC_VENV, $VIRTUAL_ENV, or a
     /// `.venv` in this folder or above it).
     #[arg(long, value_name = "PATH")]
@@ -153,6 +157,9 @@ fn resolve(cli: &Cli) -> Result<TrainConfig> {
     }
     if let Some(threads) = cli.env_threads {
         config.env_threads = threads as usize;
+    }
+    if let Some(overlap) = cli.overlap {
+        config.overlap = overlap;
     }
     if let Some(device) = &cli.device {
         config.device = Backend::parse(device).map_err(anyhow::Error::msg)?;

@@ -1,12 +1,25 @@
 //! The on-policy loop shared by VPG and PPO: collect a rollout, compute GAE, update, report.
 //!
 //! One [`Trainer::iteration`]:
-//! 1. `num_steps` steps of all envs with the current stochastic policy. Observations are
-//!    normalised by the running statistics, updated with each batch the envs return before it
-//!    is used. The raw Gaussian sample is stored; the env receives it clipped to the bounds.
-//! 2. GAE with the critic as it stands before the update, bootstrapping truncated episodes from
-//!    their final observation and the rollout's end from the next observation.
-//! 3. The algorithm's update ([`crate::algo::PolicyUpdate`]).
+//! 1. `num_steps` steps of all envs with the current stochastic policy (the actor alone).
+//!    Observations are normalised by the running statistics, updated with each batch the envs
+//!    return before it is used. The raw Gaussian sample is stored; the env receives it clipped
+//!    to the bounds.
+//! 2. The critic's values, as it stands before the update, of the rollout's observations, of
+//!    the truncated episodes' final observations and of the observations after the last step,
+//!    in one batched forward; then GAE, bootstrapping truncated episodes from their final
+//!    observation and the rollout's end from the next observation.
+//! 3. The algorithm's update ([`crate::algo::PolicyUpdate`]): the policy's steps, then the
+//!    critic's.
+//!
+//! With `overlap` (the default), the critic's steps of step 3 run on a thread of their own
+//! while this thread collects the next iteration's rollout (step 1 of the next iteration,
+//! which needs only the actor, already updated). The iteration waits for the critic's steps
+//! before it evaluates and returns, so its statistics, evaluation, checkpoints and NaN checks
+//! all see the finished update, and the run computes exactly what it computes without overlap.
+//! The rollout is not collected ahead before an iteration that ends at a checkpoint
+//! (`checkpoint_every`) or the run's end; [`Trainer::pause`] puts a rollout collected ahead
+//! back (as a stop does).
 //!
 //! Conversion between env data (`f64` rows) and tensors happens here and nowhere else.
 
@@ -17,18 +30,19 @@ use std::path::Path;
 
 use burn::module::Module;
 use burn::optim::OptimizerRecord;
-use burn::tensor::Device;
-use critic_envs::{Env, ObsNormalizer, Space, VecEnv, VecEnvState};
+use burn::tensor::{Device, Tensor, TensorData};
+use critic_envs::{Env, EpisodeStats, ObsNormalizer, Space, VecEnv, VecEnvState};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::algo::{Agent, Batch, PolicyUpdate, UpdateStats};
+use crate::algo::{Agent, Batch, NonFinite, PolicyUpdate, UpdateStats};
 use crate::buffer::{RolloutBuffer, explained_variance};
 use crate::checkpoint::{self as ckpt, RngState, Spaces};
 use crate::config::TrainConfig;
 pub use crate::error::TrainError;
 use crate::eval::{EvalSettings, EvalStats, evaluate};
+use crate::nn::Actor;
 use crate::tensor::{rows_to_tensor, to_f32s, to_f64s};
 
 /// Diagnostics of one iteration: one row of `progress.csv`.
@@ -51,24 +65,44 @@ pub struct IterationStats {
     pub update: UpdateStats,
     /// Evaluation, on the iterations that evaluate.
     pub eval: Option<EvalStats>,
-    /// Env steps per second over rollout and update.
+    /// Env steps per second over the iteration (evaluation aside). With `overlap` the
+    /// iteration's rollout was collected during the previous iteration and the next one's is
+    /// collected during this one, so this is the batch over this iteration's own wall time.
     pub steps_per_second: f64,
     /// Seconds spent collecting the rollout.
     pub rollout_seconds: f64,
-    /// Seconds spent in the update.
+    /// Seconds spent in the update (values, GAE, the policy's and the critic's steps). With
+    /// `overlap`, the critic's steps run while the next rollout is collected, and this
+    /// includes that time.
     pub update_seconds: f64,
 }
 
-/// What a rollout reports besides the buffer it fills.
-struct Rollout {
-    /// Episodes that ended during the rollout.
-    episodes: usize,
-    /// Their mean return, if any ended.
-    episode_return: Option<f64>,
-    /// Their mean length, if any ended.
-    episode_length: Option<f64>,
-    /// Critic values of the observations after the last step, `[num_envs]`.
-    last_values: Vec<f64>,
+/// What a rollout changes besides the envs and the buffer it fills: the trainer takes it over
+/// when the iteration that uses the rollout starts, so that a rollout collected ahead
+/// (`overlap`) leaves the trainer as it was until then.
+struct Collected {
+    /// Normalised observations after the last step, `[num_envs, obs_dim]`.
+    obs: Vec<f64>,
+    /// The normaliser, updated with every observation of the rollout.
+    normalizer: ObsNormalizer,
+    action_rng: ChaCha8Rng,
+    /// The episodes that ended, in the order they ended.
+    episodes: Vec<EpisodeStats>,
+    /// Buffer indices of the steps that truncated their episode (and did not terminate it).
+    truncated: Vec<usize>,
+    /// The normalised final observations of those steps, `[truncated.len(), obs_dim]`.
+    final_obs: Vec<f64>,
+}
+
+/// A rollout collected during the previous iteration's critic steps (`overlap`).
+struct Ahead {
+    /// The rollout, or the error that stopped it, which the next iteration returns.
+    collected: Result<Collected, TrainError>,
+    /// Seconds it took.
+    seconds: f64,
+    /// The envs' state before it, to put back if the run stops first ([`Trainer::pause`]);
+    /// `None` where some env cannot save its state.
+    envs_before: Option<VecEnvState>,
 }
 
 /// RNG streams of a run, all derived from its seed.
@@ -98,6 +132,11 @@ pub struct Trainer {
     last_losses: Option<LastLosses>,
     /// The thread pool the backend's kernels run in (see `TrainConfig::cpu_threads`).
     pool: std::sync::Arc<rayon::ThreadPool>,
+    /// With `overlap`: as many threads again, for the critic's steps while the next rollout
+    /// is collected.
+    critic_pool: Option<std::sync::Arc<rayon::ThreadPool>>,
+    /// The next iteration's rollout, collected during the last iteration's critic steps.
+    ahead: Option<Ahead>,
 }
 
 impl Trainer {
@@ -132,6 +171,23 @@ impl Trainer {
             .build()
             .map_err(|e| TrainError::Setup(format!("cannot start {threads} CPU threads: {e}")))?
             .into();
+        // The same number of kernel threads, so that the critic's steps compute exactly what
+        // they compute in `pool`.
+        let critic_pool = config
+            .overlap
+            .then(|| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .thread_name(|i| format!("critic-update-{i}"))
+                    .build()
+                    .map_err(|e| {
+                        TrainError::Setup(format!(
+                            "cannot start {threads} CPU threads for the critic's steps: {e}"
+                        ))
+                    })
+            })
+            .transpose()?
+            .map(std::sync::Arc::new);
         let train_device = device.clone().autodiff();
         let mut init_rng = rng(config.seed, 0);
         let actor = config
@@ -170,6 +226,8 @@ impl Trainer {
             recent_returns: VecDeque::new(),
             last_losses: None,
             pool,
+            critic_pool,
+            ahead: None,
         })
     }
 
@@ -232,23 +290,75 @@ impl Trainer {
         Ok(())
     }
 
-    /// One iteration: rollout, GAE, update (and evaluation when due), in the run's thread pool.
+    /// One iteration: rollout, values and GAE, update (and evaluation when due), in the run's
+    /// thread pool; returns when the iteration has finished.
+    ///
+    /// With `overlap`, the next iteration's rollout may have been collected by then (see the
+    /// module's documentation): [`Trainer::save_checkpoint`] then needs [`Trainer::pause`]
+    /// first.
     pub fn iteration(&mut self) -> Result<IterationStats, TrainError> {
         let pool = self.pool.clone();
-        pool.install(|| self.iteration_in_pool())
+        pool.install(|| self.iteration_in_pool(true))
     }
 
-    fn iteration_in_pool(&mut self) -> Result<IterationStats, TrainError> {
+    /// Whether the next iteration's rollout has been collected already (`overlap`).
+    pub fn collected_ahead(&self) -> bool {
+        self.ahead.is_some()
+    }
+
+    /// Brings the trainer back to the end of the last iteration it returned, as
+    /// [`Trainer::save_checkpoint`] needs, when the next iteration's rollout has been collected
+    /// already (`overlap`): the envs are put back as they were before it (the next iteration
+    /// collects it again, the same), and `Ok(None)` is returned. Where some env cannot save its
+    /// state, that next iteration is run to its end instead (collecting nothing further ahead),
+    /// and its statistics are returned. Does nothing when nothing was collected ahead.
+    pub fn pause(&mut self) -> Result<Option<IterationStats>, TrainError> {
+        match self.ahead.take() {
+            None => Ok(None),
+            Some(Ahead {
+                envs_before: Some(state),
+                ..
+            }) => {
+                self.envs.load_state(&state, 0)?;
+                Ok(None)
+            }
+            ahead => {
+                self.ahead = ahead;
+                let pool = self.pool.clone();
+                pool.install(|| self.iteration_in_pool(false)).map(Some)
+            }
+        }
+    }
+
+    fn iteration_in_pool(&mut self, may_collect_ahead: bool) -> Result<IterationStats, TrainError> {
         let start = Instant::now();
-        let rollout = self.collect()?;
-        let rollout_seconds = start.elapsed().as_secs_f64();
+        let (collected, rollout_seconds) = match self.ahead.take() {
+            Some(ahead) => (ahead.collected?, ahead.seconds),
+            None => {
+                let actor = self.agent.actor.valid();
+                let from = (
+                    self.obs.clone(),
+                    self.normalizer.clone(),
+                    self.action_rng.clone(),
+                );
+                let collected = collect(
+                    &mut self.envs,
+                    &mut self.buffer,
+                    &actor,
+                    &self.config,
+                    &self.device,
+                    from,
+                )?;
+                (collected, start.elapsed().as_secs_f64())
+            }
+        };
 
         let update_start = Instant::now();
-        let adv = self.buffer.advantages(
-            &rollout.last_values,
-            self.config.gamma,
-            self.config.gae_lambda,
-        );
+        let (episodes, episode_return, episode_length) = self.take_over(&collected);
+        let last_values = self.values(&collected);
+        let adv = self
+            .buffer
+            .advantages(&last_values, self.config.gamma, self.config.gae_lambda);
         let explained_variance = explained_variance(&self.buffer.values, &adv.returns);
         let batch = Batch::new(
             &self.buffer.obs,
@@ -257,22 +367,61 @@ impl Trainer {
             &adv.returns,
             &self.device.clone().autodiff(),
         );
-        let update = self
-            .config
-            .algo
-            .update(&mut self.agent, &batch, &mut self.update_rng)
-            .map_err(|error| TrainError::NonFinite {
-                iteration: self.iteration + 1,
-                error,
-                last_finite: match &self.last_losses {
-                    Some(l) => format!(
-                        "Last finite losses (iteration {}): value loss {} before and {} after \
-                         the update, policy loss {}",
-                        l.iteration, l.value_loss_before, l.value_loss_after, l.policy_loss
-                    ),
-                    None => "No iteration had finished yet".to_string(),
-                },
-            })?;
+        let algo = self.config.algo.clone();
+        let plan = algo.plan(batch.len, &mut self.update_rng);
+        let actor_stats = match algo.update_actor(&mut self.agent.split().0, &batch, &plan) {
+            Ok(stats) => stats,
+            Err(error) => {
+                // The error the update in the paper's order (critic first) would have met.
+                let error = algo.first_error(&mut self.agent.split().1, &batch, &plan, error);
+                return Err(self.non_finite(error));
+            }
+        };
+
+        let batch_size = self.config.batch_size() as u64;
+        let ahead = may_collect_ahead
+            && self.iteration + 1 < self.config.iterations()
+            && !crossed(self.env_steps, batch_size, self.config.checkpoint_every);
+        let critic_stats = match (&self.critic_pool, ahead) {
+            (Some(critic_pool), true) => {
+                // The next rollout needs the updated actor only.
+                let actor = self.agent.actor.valid();
+                let envs_before = self
+                    .envs
+                    .save_state()
+                    .ok()
+                    .filter(|s| s.unsaved_envs().is_empty());
+                let from = (
+                    self.obs.clone(),
+                    self.normalizer.clone(),
+                    self.action_rng.clone(),
+                );
+                let (_, mut critic) = self.agent.split();
+                let (envs, buffer, config, device) =
+                    (&mut self.envs, &mut self.buffer, &self.config, &self.device);
+                let (critic_stats, collected, seconds) = std::thread::scope(|scope| {
+                    let job = scope.spawn(|| {
+                        critic_pool.install(|| algo.update_critic(&mut critic, &batch, &plan))
+                    });
+                    let t0 = Instant::now();
+                    let collected = collect(envs, buffer, &actor, config, device, from);
+                    let seconds = t0.elapsed().as_secs_f64();
+                    let critic_stats = job
+                        .join()
+                        .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+                    (critic_stats, collected, seconds)
+                });
+                self.ahead = Some(Ahead {
+                    collected,
+                    seconds,
+                    envs_before,
+                });
+                critic_stats
+            }
+            _ => algo.update_critic(&mut self.agent.split().1, &batch, &plan),
+        };
+        let critic_stats = critic_stats.map_err(|e| self.non_finite(e))?;
+        let update = UpdateStats::of(actor_stats, critic_stats);
         let update_seconds = update_start.elapsed().as_secs_f64();
         self.last_losses = Some(LastLosses {
             iteration: self.iteration + 1,
@@ -282,9 +431,9 @@ impl Trainer {
         });
 
         self.iteration += 1;
-        let batch = self.config.batch_size() as u64;
+        let iteration_seconds = start.elapsed().as_secs_f64();
         let due = self.config.eval_every > 0
-            && (crossed(self.env_steps, batch, self.config.eval_every) || self.is_done());
+            && (crossed(self.env_steps, batch_size, self.config.eval_every) || self.is_done());
         let eval = match &mut self.eval_env {
             Some(env) if due => {
                 let normalizer = self
@@ -309,88 +458,87 @@ impl Trainer {
             }
             _ => None,
         };
+        // A rollout collected ahead was collected during this iteration.
+        let own_seconds = if self.ahead.is_some() || rollout_seconds > iteration_seconds {
+            iteration_seconds
+        } else {
+            rollout_seconds + update_seconds
+        };
         Ok(IterationStats {
             iteration: self.iteration,
             env_steps: self.env_steps,
-            episodes: rollout.episodes,
-            episode_return: rollout.episode_return,
-            episode_length: rollout.episode_length,
+            episodes,
+            episode_return,
+            episode_length,
             explained_variance,
             update,
             eval,
-            steps_per_second: self.config.batch_size() as f64 / (rollout_seconds + update_seconds),
+            steps_per_second: self.config.batch_size() as f64 / own_seconds,
             rollout_seconds,
             update_seconds,
         })
     }
 
-    /// Fills the buffer.
-    fn collect(&mut self) -> Result<Rollout, TrainError> {
-        let actor = self.agent.actor.valid();
-        let critic = self.agent.critic.valid();
-        let (n, obs_dim) = (self.envs.num_envs(), self.envs.obs_dim());
-        let (mut count, mut ret_sum, mut len_sum) = (0usize, 0.0, 0.0);
-        self.buffer.clear();
-        for _ in 0..self.config.num_steps {
-            let obs_t = rows_to_tensor(&self.obs, obs_dim, &self.device);
-            let values = to_f64s(critic.forward(obs_t.clone()));
-            let (raw, actions) = actor.forward(obs_t.clone()).sample(&mut self.action_rng);
-            let step = self.envs.step(&actions)?;
-            self.env_steps += n as u64;
-
-            let mut final_values = vec![0.0; n];
-            let truncated: Vec<usize> = (0..n)
-                .filter(|&i| step.truncated[i] && !step.terminated[i])
-                .collect();
-            if !truncated.is_empty() {
-                let mut finals: Vec<f64> = truncated
-                    .iter()
-                    .flat_map(|&i| {
-                        step.final_obs[i]
-                            .clone()
-                            .expect("a truncated step has a final observation")
-                    })
-                    .collect();
-                if self.config.normalize_observations {
-                    self.normalizer.normalize(&mut finals);
-                }
-                let t = rows_to_tensor(&finals, obs_dim, &self.device);
-                for (&i, v) in truncated.iter().zip(to_f64s(critic.forward(t))) {
-                    final_values[i] = v;
-                }
-            }
-            for ep in step.episodes.iter().flatten() {
-                count += 1;
-                ret_sum += ep.episode_return;
-                len_sum += ep.length as f64;
-                if self.recent_returns.len() == RECENT_EPISODES {
-                    self.recent_returns.pop_front();
-                }
-                self.recent_returns.push_back(ep.episode_return);
-            }
-            self.buffer.push(
-                &to_f32s(obs_t),
-                &raw,
-                &values,
-                &step.rewards,
-                &step.terminated,
-                &step.truncated,
-                &final_values,
-            );
-            self.obs = step.obs;
-            if self.config.normalize_observations {
-                self.normalizer.update_and_normalize(&mut self.obs);
-            }
+    /// The error of a non-finite update in the iteration under way.
+    fn non_finite(&self, error: NonFinite) -> TrainError {
+        TrainError::NonFinite {
+            iteration: self.iteration + 1,
+            error,
+            last_finite: match &self.last_losses {
+                Some(l) => format!(
+                    "Last finite losses (iteration {}): value loss {} before and {} after \
+                     the update, policy loss {}",
+                    l.iteration, l.value_loss_before, l.value_loss_after, l.policy_loss
+                ),
+                None => "No iteration had finished yet".to_string(),
+            },
         }
-        let obs_t = rows_to_tensor(&self.obs, obs_dim, &self.device);
-        let last_values = to_f64s(critic.forward(obs_t));
+    }
+
+    /// Takes over the state a rollout moved to; returns its episode count, mean return and
+    /// mean length.
+    fn take_over(&mut self, collected: &Collected) -> (usize, Option<f64>, Option<f64>) {
+        self.obs.clone_from(&collected.obs);
+        self.normalizer = collected.normalizer.clone();
+        self.action_rng = collected.action_rng.clone();
+        self.env_steps += self.config.batch_size() as u64;
+        let (mut ret_sum, mut len_sum) = (0.0, 0.0);
+        for ep in &collected.episodes {
+            ret_sum += ep.episode_return;
+            len_sum += ep.length as f64;
+            if self.recent_returns.len() == RECENT_EPISODES {
+                self.recent_returns.pop_front();
+            }
+            self.recent_returns.push_back(ep.episode_return);
+        }
+        let count = collected.episodes.len();
         let mean = |s: f64| (count > 0).then(|| s / count as f64);
-        Ok(Rollout {
-            episodes: count,
-            episode_return: mean(ret_sum),
-            episode_length: mean(len_sum),
-            last_values,
-        })
+        (count, mean(ret_sum), mean(len_sum))
+    }
+
+    /// The critic's values of the rollout in the buffer, in one forward: the observations
+    /// acted on and the truncated episodes' final observations go into the buffer; returns
+    /// those of the observations after the last step, `[num_envs]`.
+    fn values(&mut self, collected: &Collected) -> Vec<f64> {
+        let critic = self.agent.critic.valid();
+        let obs_dim = self.envs.obs_dim();
+        let batch = self.buffer.len();
+        let mut rows =
+            Vec::with_capacity(self.buffer.obs.len() + collected.final_obs.len() + self.obs.len());
+        rows.extend_from_slice(&self.buffer.obs);
+        rows.extend(collected.final_obs.iter().map(|x| *x as f32));
+        rows.extend(self.obs.iter().map(|x| *x as f32));
+        let len = rows.len() / obs_dim;
+        let rows = Tensor::<2>::from_data(TensorData::new(rows, [len, obs_dim]), &self.device);
+        let values = to_f64s(critic.forward(rows));
+        let (values, rest) = values.split_at(batch);
+        let (finals, last) = rest.split_at(collected.truncated.len());
+        let mut final_values = vec![0.0; batch];
+        for (&i, &v) in collected.truncated.iter().zip(finals) {
+            final_values[i] = v;
+        }
+        self.buffer.set_values(values, &final_values);
+        last.to_vec()
     }
 
     /// The spaces the networks were built for.
@@ -407,6 +555,13 @@ impl Trainer {
     ///
     /// Refuses to write non-finite parameters or statistics.
     pub fn save_checkpoint(&self, dir: &Path) -> Result<(), TrainError> {
+        if self.ahead.is_some() {
+            return Err(TrainError::Setup(
+                "the next iteration's rollout has been collected already (overlap): call \
+                 Trainer::pause before Trainer::save_checkpoint"
+                    .into(),
+            ));
+        }
         std::fs::create_dir_all(dir).map_err(|e| ckpt::io("create", dir, e))?;
         ckpt::write_new(
             &dir.join(ckpt::CONFIG_FILE),
@@ -527,6 +682,7 @@ impl Trainer {
         let envs: VecEnvState = ckpt::read_json(&dir.join(ckpt::ENVS_FILE))?;
 
         // Everything is read and checked: now change the trainer.
+        self.ahead = None;
         let fresh_seed = self
             .config
             .seed
@@ -567,6 +723,63 @@ pub(crate) fn resume_may_change() -> Vec<&'static str> {
     let mut keys = vec!["total_steps"];
     keys.extend(crate::config::SPEED_KEYS);
     keys
+}
+
+/// Fills `buffer` with `config.num_steps` steps of `envs`, acting with `actor` (on the plain
+/// device), from the observations, normaliser and action RNG in `from`; the values are left at
+/// 0 for [`Trainer::values`].
+fn collect(
+    envs: &mut VecEnv,
+    buffer: &mut RolloutBuffer,
+    actor: &Actor,
+    config: &TrainConfig,
+    device: &Device,
+    from: (Vec<f64>, ObsNormalizer, ChaCha8Rng),
+) -> Result<Collected, TrainError> {
+    let (mut obs, mut normalizer, mut action_rng) = from;
+    let (n, obs_dim) = (envs.num_envs(), envs.obs_dim());
+    let zeros = vec![0.0; n];
+    let (mut episodes, mut truncated, mut final_obs) = (Vec::new(), Vec::new(), Vec::new());
+    buffer.clear();
+    for t in 0..config.num_steps {
+        let obs_t = rows_to_tensor(&obs, obs_dim, device);
+        let (raw, actions) = actor.forward(obs_t.clone()).sample(&mut action_rng);
+        let step = envs.step(&actions)?;
+        for i in 0..n {
+            if step.truncated[i] && !step.terminated[i] {
+                let mut last = step.final_obs[i]
+                    .clone()
+                    .expect("a truncated step has a final observation");
+                if config.normalize_observations {
+                    normalizer.normalize(&mut last);
+                }
+                truncated.push(t * n + i);
+                final_obs.extend_from_slice(&last);
+            }
+        }
+        episodes.extend(step.episodes.iter().flatten().copied());
+        buffer.push(
+            &to_f32s(obs_t),
+            &raw,
+            &zeros,
+            &step.rewards,
+            &step.terminated,
+            &step.truncated,
+            &zeros,
+        );
+        obs = step.obs;
+        if config.normalize_observations {
+            normalizer.update_and_normalize(&mut obs);
+        }
+    }
+    Ok(Collected {
+        obs,
+        normalizer,
+        action_rng,
+        episodes,
+        truncated,
+        final_obs,
+    })
 }
 
 /// Seeds of envs that start fresh episodes on a resume are derived from the run seed plus this.

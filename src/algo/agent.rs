@@ -76,12 +76,32 @@ impl Agent {
         }
     }
 
+    /// The actor and the critic, each with its Adam, borrowed apart: the two halves of an
+    /// update ([`crate::algo::PolicyUpdate::update_actor`] and `update_critic`) touch one
+    /// each, so they can run on different threads.
+    pub fn split(&mut self) -> (ActorLearner<'_>, CriticLearner<'_>) {
+        (
+            ActorLearner {
+                actor: &mut self.actor,
+                optim: &mut self.actor_optim,
+                lr: self.policy_lr,
+                max_grad_norm: self.max_grad_norm,
+            },
+            CriticLearner {
+                critic: &mut self.critic,
+                optim: &mut self.critic_optim,
+                lr: self.value_lr,
+                max_grad_norm: self.max_grad_norm,
+            },
+        )
+    }
+
     /// Full-batch mean squared error of the critic against `returns`.
     ///
     /// # Shapes
     /// `obs: [batch, obs_dim]`, `returns: [batch]` -> `[1]`.
     pub fn value_loss(&self, obs: Tensor<2>, returns: Tensor<1>) -> Tensor<1> {
-        (self.critic.forward(obs) - returns).powi_scalar(2).mean()
+        value_loss(&self.critic, obs, returns)
     }
 
     /// The full-batch value loss of `batch`, without gradients, as a number; an error if it
@@ -91,10 +111,7 @@ impl Agent {
         batch: &Batch,
         during: impl FnOnce() -> String,
     ) -> Result<f64, NonFinite> {
-        let loss = self
-            .value_loss(batch.obs.clone(), batch.returns.clone())
-            .detach();
-        finite(scalar(loss), "critic", "loss", during)
+        batch_value_loss(&self.critic, batch, during)
     }
 
     /// Clips the actor's gradients in `grads` and takes one Adam step; returns the norm before
@@ -105,13 +122,7 @@ impl Agent {
         grads: &mut Gradients,
         during: impl FnOnce() -> String,
     ) -> Result<f64, NonFinite> {
-        let mut params = GradientsParams::from_module(grads, &self.actor);
-        let norm = clip_grad_norm(&self.actor, &mut params, self.max_grad_norm);
-        finite(norm, "actor", "gradient norm", during)?;
-        self.actor = self
-            .actor_optim
-            .step(self.policy_lr, self.actor.clone(), params);
-        Ok(norm)
+        self.split().0.step(grads, during)
     }
 
     /// Clips the critic's gradients in `grads` and takes one Adam step; returns the norm before
@@ -121,13 +132,7 @@ impl Agent {
         grads: &mut Gradients,
         during: impl FnOnce() -> String,
     ) -> Result<f64, NonFinite> {
-        let mut params = GradientsParams::from_module(grads, &self.critic);
-        let norm = clip_grad_norm(&self.critic, &mut params, self.max_grad_norm);
-        finite(norm, "critic", "gradient norm", during)?;
-        self.critic = self
-            .critic_optim
-            .step(self.value_lr, self.critic.clone(), params);
-        Ok(norm)
+        self.split().1.step(grads, during)
     }
 
     /// The Adam states of the actor and the critic, for a checkpoint.
@@ -141,6 +146,85 @@ impl Agent {
         let take = |o: &mut ModuleOptimizer| std::mem::replace(o, AdamConfig::new().init());
         self.actor_optim = take(&mut self.actor_optim).load_record(actor);
         self.critic_optim = take(&mut self.critic_optim).load_record(critic);
+    }
+}
+
+fn value_loss(critic: &Critic, obs: Tensor<2>, returns: Tensor<1>) -> Tensor<1> {
+    (critic.forward(obs) - returns).powi_scalar(2).mean()
+}
+
+fn batch_value_loss(
+    critic: &Critic,
+    batch: &Batch,
+    during: impl FnOnce() -> String,
+) -> Result<f64, NonFinite> {
+    let loss = value_loss(critic, batch.obs.clone(), batch.returns.clone()).detach();
+    finite(scalar(loss), "critic", "loss", during)
+}
+
+/// The actor and its Adam, borrowed from an [`Agent`] by [`Agent::split`].
+pub struct ActorLearner<'a> {
+    /// The policy network.
+    pub actor: &'a mut Actor,
+    optim: &'a mut ModuleOptimizer,
+    lr: f64,
+    max_grad_norm: f64,
+}
+
+impl ActorLearner<'_> {
+    /// Clips the actor's gradients in `grads` and takes one Adam step; returns the norm before
+    /// clipping. A non-finite norm is an error and the step is not taken; `during` names the
+    /// place in the update for the message.
+    pub fn step(
+        &mut self,
+        grads: &mut Gradients,
+        during: impl FnOnce() -> String,
+    ) -> Result<f64, NonFinite> {
+        let mut params = GradientsParams::from_module(grads, &*self.actor);
+        let norm = clip_grad_norm(&*self.actor, &mut params, self.max_grad_norm);
+        finite(norm, "actor", "gradient norm", during)?;
+        *self.actor = self.optim.step(self.lr, self.actor.clone(), params);
+        Ok(norm)
+    }
+}
+
+/// The critic and its Adam, borrowed from an [`Agent`] by [`Agent::split`]; it can be sent to
+/// another thread while the actor is used on this one.
+pub struct CriticLearner<'a> {
+    /// The value network.
+    pub critic: &'a mut Critic,
+    optim: &'a mut ModuleOptimizer,
+    lr: f64,
+    max_grad_norm: f64,
+}
+
+impl CriticLearner<'_> {
+    /// Mean squared error of the critic against `returns`: see [`Agent::value_loss`].
+    pub fn value_loss(&self, obs: Tensor<2>, returns: Tensor<1>) -> Tensor<1> {
+        value_loss(self.critic, obs, returns)
+    }
+
+    /// The full-batch value loss of `batch` as a number: see [`Agent::batch_value_loss`].
+    pub fn batch_value_loss(
+        &self,
+        batch: &Batch,
+        during: impl FnOnce() -> String,
+    ) -> Result<f64, NonFinite> {
+        batch_value_loss(self.critic, batch, during)
+    }
+
+    /// Clips the critic's gradients in `grads` and takes one Adam step; returns the norm before
+    /// clipping. A non-finite norm is an error and the step is not taken.
+    pub fn step(
+        &mut self,
+        grads: &mut Gradients,
+        during: impl FnOnce() -> String,
+    ) -> Result<f64, NonFinite> {
+        let mut params = GradientsParams::from_module(grads, &*self.critic);
+        let norm = clip_grad_norm(&*self.critic, &mut params, self.max_grad_norm);
+        finite(norm, "critic", "gradient norm", during)?;
+        *self.critic = self.optim.step(self.lr, self.critic.clone(), params);
+        Ok(norm)
     }
 }
 

@@ -3,13 +3,19 @@
 //!
 //! Both algorithms work on one [`Batch`] of transitions and on an [`Agent`] (actor, critic and
 //! their Adam optimizers), and return [`UpdateStats`].
+//!
+//! An update has two halves that share nothing but the batch and the [`UpdatePlan`] drawn
+//! before either starts: the policy's steps ([`PolicyUpdate::update_actor`]) and the critic's
+//! ([`PolicyUpdate::update_critic`]). The advantages are fixed before the update, so the
+//! policy's steps do not depend on the critic's; the trainer can therefore run the critic's
+//! steps on another thread while it collects the next rollout (`overlap`).
 
 mod agent;
 mod clip;
 mod ppo;
 mod vpg;
 
-pub use agent::{Agent, Batch, NonFinite};
+pub use agent::{ActorLearner, Agent, Batch, CriticLearner, NonFinite};
 pub use clip::clip_grad_norm;
 pub use ppo::Ppo;
 pub use vpg::Vpg;
@@ -42,18 +48,124 @@ pub struct UpdateStats {
     pub value_grad_norm: f64,
 }
 
+impl UpdateStats {
+    /// The diagnostics of an update from those of its two halves.
+    pub fn of(actor: ActorStats, critic: CriticStats) -> Self {
+        Self {
+            policy_loss: actor.policy_loss,
+            value_loss_before: critic.value_loss_before,
+            value_loss_after: critic.value_loss_after,
+            entropy: actor.entropy,
+            approx_kl: actor.approx_kl,
+            ratio_max: actor.ratio_max,
+            ratio_min: actor.ratio_min,
+            clip_fraction: actor.clip_fraction,
+            policy_grad_norm: actor.policy_grad_norm,
+            value_grad_norm: critic.value_grad_norm,
+        }
+    }
+}
+
+/// Diagnostics of the policy's half of an update (see [`UpdateStats`] for each field).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ActorStats {
+    /// See [`UpdateStats::policy_loss`].
+    pub policy_loss: f64,
+    /// See [`UpdateStats::entropy`].
+    pub entropy: f64,
+    /// See [`UpdateStats::approx_kl`].
+    pub approx_kl: f64,
+    /// See [`UpdateStats::ratio_max`].
+    pub ratio_max: f64,
+    /// See [`UpdateStats::ratio_min`].
+    pub ratio_min: f64,
+    /// See [`UpdateStats::clip_fraction`].
+    pub clip_fraction: Option<f64>,
+    /// See [`UpdateStats::policy_grad_norm`].
+    pub policy_grad_norm: f64,
+}
+
+/// Diagnostics of the critic's half of an update (see [`UpdateStats`] for each field).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CriticStats {
+    /// See [`UpdateStats::value_loss_before`].
+    pub value_loss_before: f64,
+    /// See [`UpdateStats::value_loss_after`].
+    pub value_loss_after: f64,
+    /// See [`UpdateStats::value_grad_norm`].
+    pub value_grad_norm: f64,
+}
+
+/// What an update draws from the run's RNG before it starts, so that its two halves can run
+/// apart and still see the same minibatches: PPO's shuffled order of the batch for each
+/// epoch (VPG draws nothing).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct UpdatePlan {
+    /// For each epoch, the batch's indices in the order its minibatches take them.
+    pub orders: Vec<Vec<i64>>,
+}
+
 /// An update rule: what VPG and PPO do differently.
 pub trait PolicyUpdate {
-    /// Updates `agent` on `batch`; `rng` shuffles minibatches where the rule uses them.
+    /// Draws what the update needs from `rng` (PPO's minibatch orders) for a batch of
+    /// `batch_len` transitions.
+    fn plan(&self, batch_len: usize, rng: &mut ChaCha8Rng) -> UpdatePlan;
+
+    /// The policy's steps on `batch`.
     ///
     /// Stops with [`NonFinite`] at the first loss or gradient that is NaN or infinite, before
-    /// that gradient reaches the optimizer.
+    /// that gradient reaches the optimizer. (When both halves stop, the critic's error is the
+    /// one reported: see [`PolicyUpdate::first_error`].)
+    fn update_actor(
+        &self,
+        actor: &mut ActorLearner<'_>,
+        batch: &Batch,
+        plan: &UpdatePlan,
+    ) -> Result<ActorStats, NonFinite>;
+
+    /// The critic's steps on `batch`, with the full-batch value loss before and after them.
+    ///
+    /// Stops with [`NonFinite`] like [`PolicyUpdate::update_actor`].
+    fn update_critic(
+        &self,
+        critic: &mut CriticLearner<'_>,
+        batch: &Batch,
+        plan: &UpdatePlan,
+    ) -> Result<CriticStats, NonFinite>;
+
+    /// The whole update, in one thread: the plan, the policy's steps, the critic's steps.
+    /// `rng` shuffles minibatches where the rule uses them.
     fn update(
         &self,
         agent: &mut Agent,
         batch: &Batch,
         rng: &mut ChaCha8Rng,
-    ) -> Result<UpdateStats, NonFinite>;
+    ) -> Result<UpdateStats, NonFinite> {
+        let plan = self.plan(batch.len, rng);
+        let (mut actor, mut critic) = agent.split();
+        let actor = match self.update_actor(&mut actor, batch, &plan) {
+            Ok(stats) => stats,
+            Err(error) => return Err(self.first_error(&mut critic, batch, &plan, error)),
+        };
+        let critic = self.update_critic(&mut critic, batch, &plan)?;
+        Ok(UpdateStats::of(actor, critic))
+    }
+
+    /// The error to report when the policy's steps stopped with `actor_error`: the critic's
+    /// steps still run (on this thread), and if they stop too, their error is returned, as
+    /// the paper's order (value steps first) would have met it first; else `actor_error`.
+    fn first_error(
+        &self,
+        critic: &mut CriticLearner<'_>,
+        batch: &Batch,
+        plan: &UpdatePlan,
+        actor_error: NonFinite,
+    ) -> NonFinite {
+        match self.update_critic(critic, batch, plan) {
+            Err(critic_error) => critic_error,
+            Ok(_) => actor_error,
+        }
+    }
 }
 
 /// The algorithm of a run and its own settings.
@@ -93,15 +205,34 @@ impl Algo {
 }
 
 impl PolicyUpdate for Algo {
-    fn update(
-        &self,
-        agent: &mut Agent,
-        batch: &Batch,
-        rng: &mut ChaCha8Rng,
-    ) -> Result<UpdateStats, NonFinite> {
+    fn plan(&self, batch_len: usize, rng: &mut ChaCha8Rng) -> UpdatePlan {
         match self {
-            Algo::Vpg(v) => v.update(agent, batch, rng),
-            Algo::Ppo(p) => p.update(agent, batch, rng),
+            Algo::Vpg(v) => v.plan(batch_len, rng),
+            Algo::Ppo(p) => p.plan(batch_len, rng),
+        }
+    }
+
+    fn update_actor(
+        &self,
+        actor: &mut ActorLearner<'_>,
+        batch: &Batch,
+        plan: &UpdatePlan,
+    ) -> Result<ActorStats, NonFinite> {
+        match self {
+            Algo::Vpg(v) => v.update_actor(actor, batch, plan),
+            Algo::Ppo(p) => p.update_actor(actor, batch, plan),
+        }
+    }
+
+    fn update_critic(
+        &self,
+        critic: &mut CriticLearner<'_>,
+        batch: &Batch,
+        plan: &UpdatePlan,
+    ) -> Result<CriticStats, NonFinite> {
+        match self {
+            Algo::Vpg(v) => v.update_critic(critic, batch, plan),
+            Algo::Ppo(p) => p.update_critic(critic, batch, plan),
         }
     }
 }

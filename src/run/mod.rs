@@ -69,6 +69,11 @@ pub struct RunSummary {
 
 /// Trains `config` into `out_dir`, a new folder (or an empty one). Calls `on_iteration` after
 /// each iteration; once `stop` is set, saves a checkpoint and returns with `stopped_early`.
+///
+/// With `overlap`, the next iteration's rollout may have been collected when `on_iteration`
+/// runs; a stop puts it back (the envs' saved state), so the checkpoint is at the iteration
+/// after which `stop` was set. Where an env cannot save its state, that next iteration is
+/// finished and logged first.
 pub fn run(
     config: &TrainConfig,
     out_dir: &Path,
@@ -315,35 +320,52 @@ impl Session {
         let mut stopped = false;
         while !self.trainer.is_done() {
             if stop.load(Ordering::SeqCst) {
-                stopped = true;
+                // A rollout collected ahead (overlap) is put back; where an env cannot save
+                // its state, that iteration is finished instead.
+                if let Some(stats) = self.trainer.pause()? {
+                    self.record(&stats, &config, start, on_iteration)?;
+                }
+                stopped = !self.trainer.is_done();
                 break;
             }
             let stats = self.trainer.iteration()?;
-            let fields = row(&stats, self.wall_offset + start.elapsed().as_secs_f64());
-            self.log.write_row(&fields)?;
-            if let Some(events) = &mut self.events {
-                events.write_scalars(stats.env_steps, &numbers(&fields))?;
-            }
-            self.steps += config.batch_size() as u64;
-            self.seconds = start.elapsed().as_secs_f64();
-            if stats.eval.is_some() {
-                self.last_eval = stats.eval.clone();
-            }
-            crate::fault::point("iteration-logged");
-            if crate::trainer::crossed(
-                stats.env_steps,
-                config.batch_size() as u64,
-                config.checkpoint_every,
-            ) {
-                self.checkpoint()?;
-            }
-            on_iteration(&self.trainer, &stats);
+            self.record(&stats, &config, start, on_iteration)?;
         }
         if self.saved_at != Some(self.trainer.iterations_done()) {
             self.checkpoint()?;
         }
         self.seconds = start.elapsed().as_secs_f64();
         Ok(stopped)
+    }
+
+    /// Logs a finished iteration, checkpoints when one is due, and calls `on_iteration`.
+    fn record(
+        &mut self,
+        stats: &IterationStats,
+        config: &TrainConfig,
+        start: Instant,
+        on_iteration: &mut impl FnMut(&Trainer, &IterationStats),
+    ) -> Result<(), TrainError> {
+        let fields = row(stats, self.wall_offset + start.elapsed().as_secs_f64());
+        self.log.write_row(&fields)?;
+        if let Some(events) = &mut self.events {
+            events.write_scalars(stats.env_steps, &numbers(&fields))?;
+        }
+        self.steps += config.batch_size() as u64;
+        self.seconds = start.elapsed().as_secs_f64();
+        if stats.eval.is_some() {
+            self.last_eval = stats.eval.clone();
+        }
+        crate::fault::point("iteration-logged");
+        if crate::trainer::crossed(
+            stats.env_steps,
+            config.batch_size() as u64,
+            config.checkpoint_every,
+        ) {
+            self.checkpoint()?;
+        }
+        on_iteration(&self.trainer, stats);
+        Ok(())
     }
 
     /// Commits a checkpoint of the trainer as it stands, with the rows and plot it covers.

@@ -1,0 +1,257 @@
+//! The speed settings change nothing but the speed: with the envs stepped on 1, 2 or 3 threads
+//! (`env_threads`) and the critic's steps run alongside the next rollout or after the policy's
+//! (`overlap`), one seed gives the same `progress.csv` rows (timing columns aside) and the same
+//! checkpoint files. A stop with a rollout collected ahead, an env that cannot save its state
+//! and an env failing during a rollout collected ahead behave as without overlap.
+
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+
+use critic::envs::{Action, Env, EnvError, EnvState, Reset, Space, Step, VecEnv};
+use critic::{IterationStats, TrainConfig, Trainer};
+
+/// A short run of `algo` on `env`: 6 iterations of 4 envs x 64 steps, a checkpoint after
+/// iteration 3 (no rollout is collected ahead of it) and evaluations every 2 iterations.
+fn config(algo: &str, env: &str) -> TrainConfig {
+    let mut c = TrainConfig::preset(algo, env).unwrap();
+    if let critic::Algo::Vpg(v) = &mut c.algo {
+        v.value_steps = 5;
+    }
+    if let critic::Algo::Ppo(p) = &mut c.algo {
+        p.epochs = 2;
+    }
+    c.num_envs = 4;
+    c.num_steps = 64;
+    c.total_steps = 6 * c.batch_size() as u64;
+    c.checkpoint_every = 3 * c.batch_size() as u64;
+    c.eval_every = 2 * c.batch_size() as u64;
+    c.eval_episodes = 1;
+    c.tensorboard = false;
+    c
+}
+
+/// The latest checkpoint's files by name, `config.toml` with the speed keys at their defaults.
+fn checkpoint_files(run: &Path) -> Vec<(String, Vec<u8>)> {
+    let dir = critic::checkpoint::latest(run)
+        .unwrap()
+        .expect("a checkpoint");
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            let name: String = e.file_name().to_string_lossy().into();
+            let mut bytes = std::fs::read(e.path()).unwrap();
+            if name == critic::checkpoint::CONFIG_FILE {
+                let mut c = TrainConfig::load(&e.path()).unwrap();
+                let d = TrainConfig::default();
+                (c.env_threads, c.overlap) = (d.env_threads, d.overlap);
+                bytes = c.to_toml().into_bytes();
+            }
+            (name, bytes)
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn runs_are_the_same_for_any_env_threads_with_or_without_overlap() {
+    let dir = tempfile::tempdir().unwrap();
+    for (algo, env) in [
+        ("vpg", "Pendulum-v1"),
+        ("ppo", "CartPole-v1"),
+        ("vpg", "CartPole-v1"),
+        ("ppo", "Pendulum-v1"),
+    ] {
+        let mut runs = Vec::new();
+        for (env_threads, overlap) in [(1, false), (2, false), (1, true), (2, true), (3, true)] {
+            let mut c = config(algo, env);
+            (c.env_threads, c.overlap) = (env_threads, overlap);
+            let out = dir
+                .path()
+                .join(format!("{algo}-{env}-{env_threads}-{overlap}"));
+            critic::run(&c, &out, &AtomicBool::new(false), |_, _| {}).unwrap();
+            let rows = critic::logger::comparable_rows(&out.join("progress.csv")).unwrap();
+            runs.push(((env_threads, overlap), rows, checkpoint_files(&out)));
+        }
+        let (_, rows, files) = &runs[0];
+        assert_eq!(rows.len(), 7, "{algo} {env}: a header and 6 rows");
+        for (setting, other_rows, other_files) in &runs[1..] {
+            assert_eq!(
+                rows, other_rows,
+                "{algo} {env}: rows differ for {setting:?}"
+            );
+            assert_eq!(files.len(), other_files.len());
+            for ((name, x), (_, y)) in files.iter().zip(other_files) {
+                assert!(x == y, "{algo} {env}: {name} differs for {setting:?}");
+            }
+        }
+    }
+}
+
+fn trainer(config: &TrainConfig, envs: Vec<Box<dyn Env>>) -> Trainer {
+    let device = critic::device::Backend::Flex.device().unwrap();
+    Trainer::new(config.clone(), VecEnv::new(envs).unwrap(), device)
+        .unwrap()
+        .with_eval_env(critic::envs::make(&config.env).unwrap())
+}
+
+fn native(config: &TrainConfig) -> Vec<Box<dyn Env>> {
+    (0..config.num_envs)
+        .map(|_| critic::envs::make(&config.env).unwrap())
+        .collect()
+}
+
+/// The stats without their timings.
+fn untimed(s: &IterationStats) -> IterationStats {
+    IterationStats {
+        steps_per_second: 0.0,
+        rollout_seconds: 0.0,
+        update_seconds: 0.0,
+        ..s.clone()
+    }
+}
+
+#[test]
+fn a_rollout_collected_ahead_is_put_back_before_a_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = config("vpg", "Pendulum-v1");
+    c.checkpoint_every = 0;
+    c.overlap = false;
+    let mut plain = trainer(&c, native(&c));
+    c.overlap = true;
+    let mut ahead = trainer(&c, native(&c));
+    for _ in 0..2 {
+        assert_eq!(
+            untimed(&plain.iteration().unwrap()),
+            untimed(&ahead.iteration().unwrap())
+        );
+    }
+    assert!(!plain.collected_ahead());
+    assert!(ahead.collected_ahead());
+    let err = ahead
+        .save_checkpoint(&dir.path().join("early"))
+        .unwrap_err();
+    assert!(err.to_string().contains("Trainer::pause"), "{err}");
+    assert!(
+        ahead.pause().unwrap().is_none(),
+        "the envs can save their state"
+    );
+    assert!(!ahead.collected_ahead());
+    plain.save_checkpoint(&dir.path().join("plain")).unwrap();
+    ahead.save_checkpoint(&dir.path().join("ahead")).unwrap();
+    for file in [
+        critic::checkpoint::ACTOR_FILE,
+        critic::checkpoint::CRITIC_FILE,
+        critic::checkpoint::ACTOR_ADAM_FILE,
+        critic::checkpoint::CRITIC_ADAM_FILE,
+        critic::checkpoint::TRAINER_FILE,
+        critic::checkpoint::ENVS_FILE,
+        critic::checkpoint::NORMALIZER_FILE,
+    ] {
+        let read = |d: &str| std::fs::read(dir.path().join(d).join(file)).unwrap();
+        assert!(read("plain") == read("ahead"), "{file} differs");
+    }
+    // The rollout put back is collected again, the same.
+    for _ in 0..2 {
+        assert_eq!(
+            untimed(&plain.iteration().unwrap()),
+            untimed(&ahead.iteration().unwrap())
+        );
+    }
+}
+
+/// A Pendulum that cannot save its state, or that returns a NaN observation at its `nan_at`th
+/// step.
+struct Odd {
+    inner: Box<dyn Env>,
+    steps: u64,
+    nan_at: Option<u64>,
+}
+
+impl Odd {
+    fn boxed(config: &TrainConfig, nan_at: Option<u64>) -> Box<dyn Env> {
+        Box::new(Self {
+            inner: critic::envs::make(&config.env).unwrap(),
+            steps: 0,
+            nan_at,
+        })
+    }
+}
+
+impl Env for Odd {
+    fn id(&self) -> &str {
+        self.inner.id()
+    }
+    fn observation_space(&self) -> &Space {
+        self.inner.observation_space()
+    }
+    fn action_space(&self) -> &Space {
+        self.inner.action_space()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Result<Reset, EnvError> {
+        self.inner.reset(seed)
+    }
+    fn step(&mut self, action: &Action) -> Result<Step, EnvError> {
+        self.steps += 1;
+        let mut step = self.inner.step(action)?;
+        if self.nan_at == Some(self.steps) {
+            step.obs[0] = f64::NAN;
+        }
+        Ok(step)
+    }
+    fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
+        Ok(None)
+    }
+}
+
+#[test]
+fn with_an_env_that_cannot_save_a_pause_finishes_the_iteration_collected_ahead() {
+    let mut c = config("ppo", "Pendulum-v1");
+    c.checkpoint_every = 0;
+    let envs = |c: &TrainConfig| {
+        let mut envs = native(c);
+        envs[2] = Odd::boxed(c, None);
+        envs
+    };
+    c.overlap = false;
+    let mut plain = trainer(&c, envs(&c));
+    c.overlap = true;
+    let mut ahead = trainer(&c, envs(&c));
+    let first = untimed(&ahead.iteration().unwrap());
+    assert_eq!(untimed(&plain.iteration().unwrap()), first);
+    let second = ahead
+        .pause()
+        .unwrap()
+        .expect("the iteration collected ahead");
+    assert_eq!(second.iteration, 2);
+    assert!(!ahead.collected_ahead());
+    assert_eq!(untimed(&plain.iteration().unwrap()), untimed(&second));
+}
+
+#[test]
+fn an_env_failing_in_a_rollout_collected_ahead_fails_the_iteration_that_uses_it() {
+    let mut c = config("vpg", "Pendulum-v1");
+    c.checkpoint_every = 0;
+    // Env 1 returns a NaN observation in the second iteration's rollout.
+    let nan_at = c.num_steps as u64 + 10;
+    let envs = |c: &TrainConfig| {
+        let mut envs = native(c);
+        envs[1] = Odd::boxed(c, Some(nan_at));
+        envs
+    };
+    let mut errors = Vec::new();
+    for overlap in [false, true] {
+        c.overlap = overlap;
+        let mut t = trainer(&c, envs(&c));
+        let first = t.iteration().unwrap();
+        assert_eq!(first.iteration, 1);
+        let err = t.iteration().unwrap_err().to_string();
+        assert!(
+            err.contains("non-finite observation") && err.contains(&format!("step {nan_at}")),
+            "{err}"
+        );
+        errors.push((untimed(&first), err));
+    }
+    assert_eq!(errors[0], errors[1]);
+}
