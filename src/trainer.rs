@@ -142,7 +142,8 @@ pub struct Trainer {
 impl Trainer {
     /// A trainer for `config` on `envs` (which must have `config.num_envs` envs), computing on
     /// `device` (a plain device; autodiff is switched on here). Resets the envs with the
-    /// config's seed.
+    /// config's seed, and steps them on `config.env_threads` threads from now on
+    /// ([`VecEnv::set_threads`]).
     pub fn new(config: TrainConfig, mut envs: VecEnv, device: Device) -> Result<Self, TrainError> {
         config.validate()?;
         if envs.num_envs() != config.num_envs {
@@ -386,11 +387,6 @@ impl Trainer {
             (Some(critic_pool), true) => {
                 // The next rollout needs the updated actor only.
                 let actor = self.agent.actor.valid();
-                let envs_before = self
-                    .envs
-                    .save_state()
-                    .ok()
-                    .filter(|s| s.unsaved_envs().is_empty());
                 let from = (
                     self.obs.clone(),
                     self.normalizer.clone(),
@@ -399,17 +395,23 @@ impl Trainer {
                 let (_, mut critic) = self.agent.split();
                 let (envs, buffer, config, device) =
                     (&mut self.envs, &mut self.buffer, &self.config, &self.device);
-                let (critic_stats, collected, seconds) = std::thread::scope(|scope| {
+                let (critic_stats, collected, seconds, envs_before) = std::thread::scope(|scope| {
                     let job = scope.spawn(|| {
                         critic_pool.install(|| algo.update_critic(&mut critic, &batch, &plan))
                     });
                     let t0 = Instant::now();
+                    // For a stop before the next iteration (`pause`); an error here (an env
+                    // that fails to save) only means that a stop finishes that iteration.
+                    let envs_before = envs
+                        .save_state()
+                        .ok()
+                        .filter(|s| s.unsaved_envs().is_empty());
                     let collected = collect(envs, buffer, &actor, config, device, from);
                     let seconds = t0.elapsed().as_secs_f64();
                     let critic_stats = job
                         .join()
                         .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-                    (critic_stats, collected, seconds)
+                    (critic_stats, collected, seconds, envs_before)
                 });
                 self.ahead = Some(Ahead {
                     collected,
