@@ -255,3 +255,43 @@ fn an_env_failing_in_a_rollout_collected_ahead_fails_the_iteration_that_uses_it(
     }
     assert_eq!(errors[0], errors[1]);
 }
+
+#[test]
+fn a_resume_may_change_the_speed_keys_and_continues_the_same_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut c = config("ppo", "Pendulum-v1");
+    c.checkpoint_every = 0;
+    let whole = dir.path().join("whole");
+    (c.env_threads, c.overlap) = (1, false);
+    critic::run(&c, &whole, &AtomicBool::new(false), |_, _| {}).unwrap();
+
+    // Stopped after iteration 2 with overlap on (a rollout is collected ahead then, and put
+    // back), resumed with other settings twice.
+    let parts = dir.path().join("parts");
+    let stop = AtomicBool::new(false);
+    (c.env_threads, c.overlap) = (2, true);
+    let go = |_: &Trainer, s: &IterationStats| {
+        if s.iteration == 2 {
+            stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+    };
+    let summary = critic::run(&c, &parts, &stop, go).unwrap();
+    assert!(summary.stopped_early && summary.iterations == 2);
+    (c.env_threads, c.overlap) = (1, false);
+    let stop = AtomicBool::new(false);
+    let go = |_: &Trainer, s: &IterationStats| {
+        if s.iteration == 4 {
+            stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+    };
+    let summary = critic::resume(&c, &parts, &stop, go).unwrap();
+    assert!(summary.stopped_early && summary.iterations == 4);
+    (c.env_threads, c.overlap) = (3, true);
+    critic::resume(&c, &parts, &AtomicBool::new(false), |_, _| {}).unwrap();
+    let saved = TrainConfig::load(&parts.join(critic::checkpoint::CONFIG_FILE)).unwrap();
+    assert_eq!((saved.env_threads, saved.overlap), (3, true));
+
+    let rows = |d: &Path| critic::logger::comparable_rows(&d.join("progress.csv")).unwrap();
+    assert_eq!(rows(&whole), rows(&parts));
+    assert_eq!(checkpoint_files(&whole), checkpoint_files(&parts));
+}
