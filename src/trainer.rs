@@ -460,12 +460,6 @@ impl Trainer {
             }
             _ => None,
         };
-        // A rollout collected ahead was collected during this iteration.
-        let own_seconds = if self.ahead.is_some() || rollout_seconds > iteration_seconds {
-            iteration_seconds
-        } else {
-            rollout_seconds + update_seconds
-        };
         Ok(IterationStats {
             iteration: self.iteration,
             env_steps: self.env_steps,
@@ -475,7 +469,9 @@ impl Trainer {
             explained_variance,
             update,
             eval,
-            steps_per_second: self.config.batch_size() as f64 / own_seconds,
+            // This call's time (evaluation aside): with overlap, the next iteration's rollout
+            // instead of this one's, which the previous call collected.
+            steps_per_second: self.config.batch_size() as f64 / iteration_seconds,
             rollout_seconds,
             update_seconds,
         })
