@@ -253,7 +253,8 @@ fn bench_prints_its_table() {
         "| raw env: Pendulum-v1 native, 1 thread |",
         "| rollout with the policy |",
         "| update |",
-        "| end to end (iteration wall time) |",
+        "| end to end, 1 env thread, no overlap |",
+        "| end to end, env_threads 0, overlap true |",
         "core-seconds per iteration",
     ] {
         assert!(stdout.contains(line), "{line} missing from\n{stdout}");

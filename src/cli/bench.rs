@@ -42,6 +42,12 @@ pub struct BenchArgs {
     /// Batches of raw env steps per round (one batch: num_envs x num_steps steps).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u64).range(1..=1000))]
     env_batches: u64,
+    /// Env threads of the training lines (config key `env_threads`; 0: one per core).
+    #[arg(long, default_value_t = 0)]
+    env_threads: usize,
+    /// Overlap the critic's update with the next rollout in the training lines.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    overlap: bool,
     /// Skip the lines that need Python (the adapter and the Python loop).
     #[arg(long)]
     no_python: bool,
@@ -147,6 +153,7 @@ struct Training {
     wall: f64,
 }
 
+
 fn train(trainer: &mut Trainer, iterations: u64) -> Result<Training> {
     let (mut rollout, mut update) = (0.0, 0.0);
     let start = Instant::now();
@@ -175,6 +182,8 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
         v.value_steps = args.value_steps as usize;
     }
     config.eval_every = 0;
+    config.env_threads = args.env_threads;
+    config.overlap = args.overlap;
     config.total_steps = u64::MAX / 4;
     config.validate()?;
     let batch = config.batch_size();
@@ -207,32 +216,84 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
         EnvKind::Gymnasium => None,
         _ => Some(critic::envs::make_vec(&task, n)?),
     };
+    let mut native_threaded = match (kind, cores > 1) {
+        (EnvKind::Gymnasium, _) | (_, false) => None,
+        _ => {
+            let mut envs = critic::envs::make_vec(&task, n)?;
+            envs.set_threads(cores)?;
+            Some(envs)
+        }
+    };
     let mut adapter = match (&python, mujoco_task || kind == EnvKind::Gymnasium) {
         (Some(_), true) => Some(critic::envs::make_vec(&format!("gym:{task}"), n)?),
         _ => None,
     };
-    for envs in native.iter_mut().chain(adapter.iter_mut()) {
+    for envs in native
+        .iter_mut()
+        .chain(native_threaded.iter_mut())
+        .chain(adapter.iter_mut())
+    {
         envs.reset(1)?;
     }
-    let devices = config.device.open()?;
-    let train_envs = critic::envs::make_vec(&config.env, n)?;
-    let mut trainer = Trainer::new(config.clone(), train_envs, devices)?;
+    // The sequential trainer (one env thread, no overlap) gives the clean split of an
+    // iteration into rollout and update; the configured one the end-to-end speed.
+    let sequential_config = TrainConfig {
+        env_threads: 1,
+        overlap: false,
+        ..config.clone()
+    };
+    let mut sequential = Trainer::new(
+        sequential_config,
+        critic::envs::make_vec(&config.env, n)?,
+        config.device.open()?,
+    )?;
+    let mut trainer = Trainer::new(
+        config.clone(),
+        critic::envs::make_vec(&config.env, n)?,
+        config.device.open()?,
+    )?;
     eprintln!(
-        "critic bench: {id} ({kind}), {} ({n} envs x {per_env} steps = {batch} per iteration), {} rounds; warming up",
+        "critic bench: {id} ({kind}), {} ({n} envs x {per_env} steps = {batch} per iteration, env_threads {}, overlap {}), {} rounds; warming up",
         config.algo.label(),
+        config.env_threads,
+        config.overlap,
         args.rounds
     );
+    train(&mut sequential, 1)?;
     train(&mut trainer, 1)?;
 
     let mut native_line = Line { name: format!("raw env: {task} native, 1 thread"), rates: vec![] };
+    let mut threaded_line = Line {
+        name: format!("raw env: {task} native, {cores} threads"),
+        rates: vec![],
+    };
     let mut adapter_line = Line { name: format!("raw env: {task} Gymnasium adapter"), rates: vec![] };
     let mut python_line = Line { name: format!("raw env: plain Python loop ({n} envs)"), rates: vec![] };
-    let mut rollout_line = Line { name: "rollout with the policy".into(), rates: vec![] };
-    let mut update_line = Line { name: "update".into(), rates: vec![] };
-    let mut total_line = Line { name: "end to end (iteration wall time)".into(), rates: vec![] };
+    let mut rollout_line = Line {
+        name: "rollout with the policy (1 env thread)".into(),
+        rates: vec![],
+    };
+    let mut update_line = Line {
+        name: "update".into(),
+        rates: vec![],
+    };
+    let mut sequential_line = Line {
+        name: "end to end, 1 env thread, no overlap".into(),
+        rates: vec![],
+    };
+    let mut total_line = Line {
+        name: format!(
+            "end to end, env_threads {}, overlap {}",
+            config.env_threads, config.overlap
+        ),
+        rates: vec![],
+    };
     for round in 1..=args.rounds {
         if let Some(envs) = &mut native {
             native_line.rates.push(raw_rate(envs, vector_steps, &mut rng)?);
+        }
+        if let Some(envs) = &mut native_threaded {
+            threaded_line.rates.push(raw_rate(envs, vector_steps, &mut rng)?);
         }
         if let Some(envs) = &mut adapter {
             adapter_line.rates.push(raw_rate(envs, vector_steps, &mut rng)?);
@@ -242,25 +303,31 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
         {
             python_line.rates.push(python_loop_rate(python, &task, n, vector_steps)?);
         }
-        let t = train(&mut trainer, args.iterations)?;
         let steps = (batch as u64 * args.iterations) as f64;
+        let t = train(&mut sequential, args.iterations)?;
         rollout_line.rates.push(steps / t.rollout);
         update_line.rates.push(steps / t.update);
+        sequential_line.rates.push(steps / t.wall);
+        let t = train(&mut trainer, args.iterations)?;
         total_line.rates.push(steps / t.wall);
         eprintln!("round {round} of {} done", args.rounds);
     }
 
     let lines = [
         &native_line,
+        &threaded_line,
         &adapter_line,
         &python_line,
         &rollout_line,
         &update_line,
+        &sequential_line,
         &total_line,
     ];
     println!(
-        "\ncritic bench: {id} ({kind}), {}, {batch} steps per iteration, medians of {} rounds, {cores} cores\n",
+        "\ncritic bench: {id} ({kind}), {}, {batch} steps per iteration, env_threads {}, overlap {}, medians of {} rounds, {cores} cores\n",
         config.algo.label(),
+        config.env_threads,
+        config.overlap,
         args.rounds
     );
     println!("| measurement | env steps/s | seconds per {batch} steps |");
