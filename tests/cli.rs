@@ -251,7 +251,7 @@ fn bench_prints_its_table() {
     assert!(ok, "{stderr}");
     for line in [
         "| raw env: Pendulum-v1 native, 1 thread |",
-        "| rollout with the policy |",
+        "| rollout with the policy (1 env thread) |",
         "| update |",
         "| end to end, 1 env thread, no overlap |",
         "| end to end, env_threads 0, overlap true |",

@@ -73,3 +73,21 @@ fn ppo_swings_up_acrobot() {
         "recent return {recent}, eval {eval}"
     );
 }
+
+/// VPG-50 on the native MuJoCo Hopper-v5, seed 1, the preset's settings, 200k steps (about 30 s
+/// on the 2-core machine). On the reference machine the mean training return climbs from about
+/// 20 in the first iterations to 333 over the last 20 episodes, and the final evaluation is 337
+/// (episodes of about 154 steps); a policy that never learns stays near 20 to 100. The
+/// thresholds leave room for other CPUs, whose matmul kernels round differently.
+#[cfg(feature = "mujoco")]
+#[test]
+fn vpg_50_starts_hopping_on_native_hopper() {
+    let mut config = TrainConfig::preset("vpg", "Hopper").unwrap();
+    config.seed = 1;
+    config.total_steps = 204_800;
+    let (recent, eval) = common::train(config, critic::device::Backend::Flex.device().unwrap());
+    assert!(
+        recent >= 200.0 && eval >= 200.0,
+        "recent return {recent}, eval {eval}"
+    );
+}

@@ -161,10 +161,20 @@ fn mujoco_tasks_have_gymnasiums_spaces() {
         ("Ant", "Ant-v5", 105, 8, 1.0),
         ("Humanoid", "Humanoid-v5", 348, 17, 0.4),
     ];
-    for (name, id, obs_dim, act_dim, bound) in tasks {
+    // The short name is the native env (with the `mujoco` feature), `gym:NAME` Gymnasium's:
+    // both have Gymnasium's spaces and time limit.
+    let spellings = tasks.iter().flat_map(|t| {
+        [
+            (t.0.to_string(), !cfg!(feature = "mujoco")),
+            (format!("gym:{}", t.0), true),
+        ]
+        .map(|(name, python)| (name, python, *t))
+    });
+    for (name, python, (_, id, obs_dim, act_dim, bound)) in spellings {
+        let name = name.as_str();
         let mut env = critic_envs::make(name).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(env.id(), id);
-        assert!(env.uses_python());
+        assert_eq!(env.uses_python(), python, "{name}");
         assert_eq!(env.max_episode_steps(), Some(1000), "{name}");
         let Space::Box(obs) = env.observation_space().clone() else {
             panic!("{name}: observation space is not a Box");
