@@ -5,6 +5,7 @@
 # Usage: bash scripts/speed_vs_pytorch.sh [ROUNDS]        (default 3 rounds)
 #   ENV    task (default Hopper-v5); STEPS env steps per run (default 100352 = 49 x 2048)
 #   ALGOS  which comparisons (default "vpg ppo")
+#   CRITIC_BIN  a critic binary to use instead of building one
 #   TORCH_VENV  a venv with torch and requirements.txt (default .venv-torch; made when missing:
 #          python3 -m venv .venv-torch && .venv-torch/bin/pip install torch==2.15.0 -r requirements.txt)
 # Not part of the test suite (it downloads PyTorch).
@@ -22,8 +23,11 @@ if [ ! -x "$torch_venv/bin/python" ] || ! "$torch_venv/bin/python" -c "import to
     "$torch_venv/bin/pip" install --quiet torch==2.15.0 -r requirements.txt
 fi
 bash scripts/setup-python.sh >/dev/null
-cargo build --release --quiet
-critic="${CARGO_TARGET_DIR:-target}/release/critic"
+critic="${CRITIC_BIN:-}"
+if [ -z "$critic" ]; then
+    cargo build --release --quiet
+    critic="${CARGO_TARGET_DIR:-target}/release/critic"
+fi
 tmp="$(mktemp -d)"
 trap 'rm -rf "$tmp"' EXIT
 
