@@ -192,11 +192,15 @@ fn main() -> Result<()> {
         print!("{}", config.to_toml());
         return Ok(());
     }
-    start_python_if_needed(&config.env, cli.python_venv.as_deref())?;
+    let env = match &cli.resume {
+        Some(dir) => critic::run::resumed_env(dir, &config).unwrap_or(config.env.clone()),
+        None => config.env.clone(),
+    };
+    start_python_if_needed(&env, cli.python_venv.as_deref())?;
     eprintln!(
         "env {}: {}",
-        critic::envs::resolve_id(&config.env),
-        critic::envs::env_kind(&config.env)
+        critic::envs::resolve_id(&env),
+        critic::envs::env_kind(&env)
     );
     let out = match (&cli.resume, &cli.out) {
         (Some(dir), _) | (None, Some(dir)) => dir.clone(),

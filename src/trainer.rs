@@ -605,7 +605,12 @@ impl Trainer {
     /// Envs that could not save their state (see [`critic_envs::Env::save_state`]) start fresh
     /// episodes instead; the report lists them.
     pub fn restore(&mut self, dir: &Path) -> Result<RestoreReport, TrainError> {
-        let saved = TrainConfig::load(&dir.join(ckpt::CONFIG_FILE))?;
+        let mut saved = TrainConfig::load(&dir.join(ckpt::CONFIG_FILE))?;
+        // The same task through another implementation (`Hopper` saved, `gym:Hopper` now) is
+        // the same config; whether the env states fit is for the envs to say.
+        if critic_envs::task_id(&saved.env) == critic_envs::task_id(&self.config.env) {
+            saved.env = self.config.env.clone();
+        }
         if let Some(key) =
             crate::config::first_difference(&saved, &self.config, &resume_may_change())
         {

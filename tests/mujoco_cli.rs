@@ -132,9 +132,11 @@ fn killed_run_resumes_exactly(env: &str) {
     let cfg = dir.path().join("hopper.toml");
     std::fs::write(
         &cfg,
-        format!("env = \"{env}\"\nnum_envs = 4\nnum_steps = 64\ntotal_steps = 1536\n\
+        format!(
+            "env = \"{env}\"\nnum_envs = 4\nnum_steps = 64\ntotal_steps = 1536\n\
          checkpoint_every = 512\neval_every = 768\neval_episodes = 1\n\
-         [algo]\nname = \"vpg\"\nvalue_steps = 3\n"),
+         [algo]\nname = \"vpg\"\nvalue_steps = 3\n"
+        ),
     )
     .unwrap();
     let critic = |args: &[&std::ffi::OsStr], fault: Option<&str>| {
@@ -207,7 +209,14 @@ fn killed_run_resumes_exactly(env: &str) {
 fn native_hopper_needs_no_python() {
     let dir = tempfile::tempdir().unwrap();
     let output = Command::new(env!("CARGO_BIN_EXE_critic"))
-        .args(["--env", "Hopper", "--total-steps", "2048", "--python-venv", "/nonexistent/venv"])
+        .args([
+            "--env",
+            "Hopper",
+            "--total-steps",
+            "2048",
+            "--python-venv",
+            "/nonexistent/venv",
+        ])
         .arg("--out")
         .arg(dir.path().join("run"))
         .env_remove("CRITIC_VENV")
@@ -218,4 +227,88 @@ fn native_hopper_needs_no_python() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
     assert!(!stderr.contains("gymnasium 1.2.3"), "{stderr}");
+}
+
+/// A run trained when `Hopper` meant Gymnasium's env (its config says `env = "Hopper"`, its
+/// checkpoints hold the adapter's env states) resumes on the adapter, says so, and continues
+/// exactly: the same rows as an uninterrupted `gym:Hopper` run.
+#[test]
+fn a_run_from_before_the_native_envs_resumes_on_gymnasium() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("hopper.toml");
+    std::fs::write(
+        &cfg,
+        "env = \"gym:Hopper\"\nnum_envs = 2\nnum_steps = 64\ntotal_steps = 768\n\
+         checkpoint_every = 256\neval_every = 0\n[algo]\nname = \"vpg\"\nvalue_steps = 2\n",
+    )
+    .unwrap();
+    let critic = |args: &[&std::ffi::OsStr], fault: Option<&str>| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_critic"));
+        cmd.args(args).current_dir(env!("CARGO_MANIFEST_DIR"));
+        match fault {
+            Some(f) => cmd.env(critic::fault::FAULT_ENV_VAR, f),
+            None => cmd.env_remove(critic::fault::FAULT_ENV_VAR),
+        };
+        cmd.output().unwrap()
+    };
+    let (whole, old) = (dir.path().join("whole"), dir.path().join("old"));
+    let args = |out: &std::path::Path| {
+        vec![
+            "--config".into(),
+            cfg.clone().into_os_string(),
+            "--out".into(),
+            out.as_os_str().to_owned(),
+        ]
+    };
+    let out = critic(&refs(&args(&whole)), None);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = critic(&refs(&args(&old)), Some("iteration-logged:4"));
+    assert!(!out.status.success());
+    // What an older critic wrote: `Hopper`, meaning Gymnasium's.
+    for file in walk(&old)
+        .into_iter()
+        .filter(|p| p.ends_with("config.toml"))
+    {
+        let text = std::fs::read_to_string(&file).unwrap();
+        std::fs::write(
+            &file,
+            text.replace("env = \"gym:Hopper\"", "env = \"Hopper\""),
+        )
+        .unwrap();
+    }
+    let out = critic(&["--resume".as_ref(), old.as_os_str()], None);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("resumes on the same Gymnasium env"),
+        "{stderr}"
+    );
+    let rows =
+        |run: &std::path::Path| critic::logger::comparable_rows(&run.join("progress.csv")).unwrap();
+    assert_eq!(rows(&whole), rows(&old));
+    let config = std::fs::read_to_string(old.join("config.toml")).unwrap();
+    assert!(config.contains("env = \"gym:Hopper\""), "{config}");
+}
+
+/// The arguments as `&OsStr`s.
+fn refs(v: &[std::ffi::OsString]) -> Vec<&std::ffi::OsStr> {
+    v.iter().map(|s| s.as_os_str()).collect()
+}
+
+/// Every file below `dir`.
+fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap().flatten() {
+        let path = entry.path();
+        if path.is_dir() {
+            files.extend(walk(&path));
+        } else {
+            files.push(path);
+        }
+    }
+    files
 }

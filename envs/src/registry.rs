@@ -134,7 +134,10 @@ pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
     let id = resolve_id(name);
     match env_kind(&id) {
         EnvKind::Classic => {
-            let spec = NATIVE_ENVS.iter().find(|s| s.id == id).expect("a classic id");
+            let spec = NATIVE_ENVS
+                .iter()
+                .find(|s| s.id == id)
+                .expect("a classic id");
             let env: Box<dyn Env> = match spec.id {
                 "CartPole-v1" => Box::new(TimeLimit::new(CartPole::new(), spec.max_episode_steps)),
                 "Pendulum-v1" => Box::new(TimeLimit::new(Pendulum::new(), spec.max_episode_steps)),

@@ -66,7 +66,10 @@ fn py_take_state(env: &Bound<'_, PyAny>, native: &MujocoEnv) {
     env.call_method0("reset").unwrap();
     let (qpos, qvel) = native.state();
     let np = env.py().import("numpy").unwrap();
-    let arr = |v: &[f64]| np.call_method1("array", (PyList::new(env.py(), v).unwrap(),)).unwrap();
+    let arr = |v: &[f64]| {
+        np.call_method1("array", (PyList::new(env.py(), v).unwrap(),))
+            .unwrap()
+    };
     env.getattr("unwrapped")
         .unwrap()
         .call_method1("set_state", (arr(&qpos), arr(&qvel)))
@@ -80,23 +83,49 @@ struct Worst {
 }
 
 fn compare(id: &str, t: usize, native: &Step, python: &PyStep, worst: &mut Worst) {
-    assert_eq!(native.obs.len(), python.obs.len(), "{id}: observation length");
+    assert_eq!(
+        native.obs.len(),
+        python.obs.len(),
+        "{id}: observation length"
+    );
     for (i, (a, b)) in native.obs.iter().zip(&python.obs).enumerate() {
         let d = (a - b).abs();
         worst.obs = worst.obs.max(d);
-        assert!(d <= TOLERANCE, "{id} step {t}: obs[{i}] native {a} python {b}");
+        assert!(
+            d <= TOLERANCE,
+            "{id} step {t}: obs[{i}] native {a} python {b}"
+        );
     }
     let d = (native.reward - python.reward).abs();
     worst.reward = worst.reward.max(d);
-    assert!(d <= TOLERANCE, "{id} step {t}: reward native {} python {}", native.reward, python.reward);
-    assert_eq!(native.terminated, python.terminated, "{id} step {t}: terminated");
-    assert_eq!(native.truncated, python.truncated, "{id} step {t}: truncated");
+    assert!(
+        d <= TOLERANCE,
+        "{id} step {t}: reward native {} python {}",
+        native.reward,
+        python.reward
+    );
+    assert_eq!(
+        native.terminated, python.terminated,
+        "{id} step {t}: terminated"
+    );
+    assert_eq!(
+        native.truncated, python.truncated,
+        "{id} step {t}: truncated"
+    );
     let keys: Vec<_> = native.info.values.keys().collect();
-    assert_eq!(keys, python.info.keys().collect::<Vec<_>>(), "{id} step {t}: info keys");
+    assert_eq!(
+        keys,
+        python.info.keys().collect::<Vec<_>>(),
+        "{id} step {t}: info keys"
+    );
     for (k, a) in &native.info.values {
         let d = (a - python.info[k]).abs();
         worst.info = worst.info.max(d);
-        assert!(d <= TOLERANCE, "{id} step {t}: info {k} native {a} python {}", python.info[k]);
+        assert!(
+            d <= TOLERANCE,
+            "{id} step {t}: info {k} native {a} python {}",
+            python.info[k]
+        );
     }
 }
 
@@ -109,7 +138,14 @@ fn parity(id: &str) {
     // Actions a bit beyond the bounds half the time, as an untrained policy's are before
     // clipping (the env itself does not clip, in either implementation).
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let (mut episodes, mut worst) = (0, Worst { obs: 0.0, reward: 0.0, info: 0.0 });
+    let (mut episodes, mut worst) = (
+        0,
+        Worst {
+            obs: 0.0,
+            reward: 0.0,
+            info: 0.0,
+        },
+    );
     with_python(|py| {
         let gym = py.import("gymnasium").unwrap();
         let env = gym.call_method1("make", (id,)).unwrap();

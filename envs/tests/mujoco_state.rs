@@ -46,7 +46,10 @@ fn a_restored_env_continues_bit_for_bit() {
         restored.load_state(&saved).unwrap();
         let got = run(restored.as_mut(), 37, 300);
         assert_eq!(got, expected, "{id}");
-        assert!(expected.iter().any(|r| r.2 || r.3) || id == "HalfCheetah-v5", "{id}: no episode ended");
+        assert!(
+            expected.iter().any(|r| r.2 || r.3) || id == "HalfCheetah-v5",
+            "{id}: no episode ended"
+        );
     }
 }
 

@@ -146,13 +146,28 @@ fn python_loop_rate(python: &std::path::Path, id: &str, n: usize, steps: usize) 
         .with_context(|| format!("the Python loop printed {text:?}"))
 }
 
+/// The venv's interpreter, once Python and Gymnasium are checked.
+#[cfg(feature = "gymnasium")]
+fn venv_python(venv: Option<&std::path::Path>) -> Result<Option<std::path::PathBuf>> {
+    let info = critic::envs::gymnasium::python_setup(venv)?;
+    Ok(Some(info.venv.join("bin").join("python")))
+}
+
+/// Without the `gymnasium` feature there are no Python lines.
+#[cfg(not(feature = "gymnasium"))]
+fn venv_python(venv: Option<&std::path::Path>) -> Result<Option<std::path::PathBuf>> {
+    if venv.is_some() {
+        bail!("--python-venv needs the `gymnasium` feature, which is off in this build");
+    }
+    Ok(None)
+}
+
 /// Timings of `iterations` training iterations: rollout, update and wall seconds each.
 struct Training {
     rollout: f64,
     update: f64,
     wall: f64,
 }
-
 
 fn train(trainer: &mut Trainer, iterations: u64) -> Result<Training> {
     let (mut rollout, mut update) = (0.0, 0.0);
@@ -202,9 +217,7 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
     let python = if args.no_python {
         None
     } else {
-        let info = critic::envs::gymnasium::python_setup(args.python_venv.as_deref())?;
-        let bin = info.venv.join("bin").join("python");
-        Some(bin)
+        venv_python(args.python_venv.as_deref())?
     };
     let mujoco_task = critic::envs::MUJOCO_SHORT_NAMES
         .iter()
@@ -262,13 +275,22 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
     train(&mut sequential, 1)?;
     train(&mut trainer, 1)?;
 
-    let mut native_line = Line { name: format!("raw env: {task} native, 1 thread"), rates: vec![] };
+    let mut native_line = Line {
+        name: format!("raw env: {task} native, 1 thread"),
+        rates: vec![],
+    };
     let mut threaded_line = Line {
         name: format!("raw env: {task} native, {cores} threads"),
         rates: vec![],
     };
-    let mut adapter_line = Line { name: format!("raw env: {task} Gymnasium adapter"), rates: vec![] };
-    let mut python_line = Line { name: format!("raw env: plain Python loop ({n} envs)"), rates: vec![] };
+    let mut adapter_line = Line {
+        name: format!("raw env: {task} Gymnasium adapter"),
+        rates: vec![],
+    };
+    let mut python_line = Line {
+        name: format!("raw env: plain Python loop ({n} envs)"),
+        rates: vec![],
+    };
     let mut rollout_line = Line {
         name: "rollout with the policy (1 env thread)".into(),
         rates: vec![],
@@ -290,18 +312,26 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
     };
     for round in 1..=args.rounds {
         if let Some(envs) = &mut native {
-            native_line.rates.push(raw_rate(envs, vector_steps, &mut rng)?);
+            native_line
+                .rates
+                .push(raw_rate(envs, vector_steps, &mut rng)?);
         }
         if let Some(envs) = &mut native_threaded {
-            threaded_line.rates.push(raw_rate(envs, vector_steps, &mut rng)?);
+            threaded_line
+                .rates
+                .push(raw_rate(envs, vector_steps, &mut rng)?);
         }
         if let Some(envs) = &mut adapter {
-            adapter_line.rates.push(raw_rate(envs, vector_steps, &mut rng)?);
+            adapter_line
+                .rates
+                .push(raw_rate(envs, vector_steps, &mut rng)?);
         }
         if let Some(python) = &python
             && (mujoco_task || kind == EnvKind::Gymnasium)
         {
-            python_line.rates.push(python_loop_rate(python, &task, n, vector_steps)?);
+            python_line
+                .rates
+                .push(python_loop_rate(python, &task, n, vector_steps)?);
         }
         let steps = (batch as u64 * args.iterations) as f64;
         let t = train(&mut sequential, args.iterations)?;
@@ -334,7 +364,12 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
     println!("|---|---:|---:|");
     for line in lines.iter().filter(|l| !l.rates.is_empty()) {
         let rate = median(&line.rates);
-        println!("| {} | {:.0} | {:.3} |", line.name, rate, batch as f64 / rate);
+        println!(
+            "| {} | {:.0} | {:.3} |",
+            line.name,
+            rate,
+            batch as f64 / rate
+        );
     }
     // Core-seconds per iteration: env physics (at the raw single-thread rate), the policy's
     // share of the rollout (the rest of it), and the update.

@@ -137,7 +137,10 @@ fn forward(x: FlexTensor, with_slope: bool) -> (FlexTensor, Option<FlexTensor>) 
         return (y, None);
     }
     let slope = tanh_slope_in_place(values);
-    (y, Some(FlexTensor::from_data(TensorData::new(slope, shape))))
+    (
+        y,
+        Some(FlexTensor::from_data(TensorData::new(slope, shape))),
+    )
 }
 
 /// The backward step: the output's gradient times the slope kept from the forward pass.
@@ -149,7 +152,9 @@ impl Backward<Flex, 1> for TanhBackward {
 
     fn backward(self, ops: Ops<FlexTensor, 1>, grads: &mut Gradients, _: &mut Checkpointer) {
         let slope = ops.state;
-        unary::<Flex, _>(ops.parents, ops.node, grads, |grad| Flex::float_mul(grad, slope));
+        unary::<Flex, _>(ops.parents, ops.node, grads, |grad| {
+            Flex::float_mul(grad, slope)
+        });
     }
 }
 
@@ -269,7 +274,12 @@ mod tests {
             assert_eq!(g[i], 0.0, "d tanh({})", xs[i]);
         }
         let nan = xs.len() - 2;
-        assert!(y[nan].is_nan() && g[nan].is_nan(), "tanh(NaN) = {}, slope {}", y[nan], g[nan]);
+        assert!(
+            y[nan].is_nan() && g[nan].is_nan(),
+            "tanh(NaN) = {}, slope {}",
+            y[nan],
+            g[nan]
+        );
         assert_eq!(y[nan + 1].to_bits(), (-0.0f32).to_bits(), "tanh(-0)");
         assert_eq!(g[nan + 1], 1.0);
         // Without autodiff too (the in-place path).
@@ -300,7 +310,12 @@ mod tests {
             // SAFETY: tanh_slope_loop wrote every slope.
             let s = unsafe { slope[i].assume_init() };
             assert_eq!(portable[i].to_bits(), fast[i].to_bits(), "tanh({})", xs[i]);
-            assert_eq!(portable[i].to_bits(), fast_y_only[i].to_bits(), "tanh({})", xs[i]);
+            assert_eq!(
+                portable[i].to_bits(),
+                fast_y_only[i].to_bits(),
+                "tanh({})",
+                xs[i]
+            );
             assert_eq!(s.to_bits(), fast_slope[i].to_bits(), "slope at {}", xs[i]);
         }
     }

@@ -136,6 +136,23 @@ pub fn resume(
     let saved = TrainConfig::load(&out_dir.join(CONFIG_FILE))?;
     check_resume_config(out_dir, &saved, config)?;
     let latest = checkpoint::latest(out_dir)?;
+    let mut notes = Vec::new();
+    let adapter_env = resumed_env(out_dir, config).filter(|env| *env != config.env);
+    let config = &match adapter_env {
+        Some(env) => {
+            let note = format!(
+                "this run was trained when `{}` meant Gymnasium's env through Python (before critic had native MuJoCo envs): it resumes on the same Gymnasium env, as `{env}`",
+                config.env
+            );
+            eprintln!("note: {note}");
+            notes.push(note);
+            TrainConfig {
+                env,
+                ..config.clone()
+            }
+        }
+        None => config.clone(),
+    };
     if latest.is_none() && out_dir.join(checkpoint::ACTOR_FILE).exists() {
         return Err(TrainError::Setup(format!(
             "{} was written by an older critic that saved no resume state (networks at the \
@@ -158,7 +175,6 @@ pub fn resume(
         )));
     }
     let mut trainer = make_trainer(config)?;
-    let mut notes = Vec::new();
     let mut fresh_envs = Vec::new();
     if let Some(dir) = &latest {
         let report = trainer.restore(dir)?;
@@ -210,6 +226,31 @@ pub fn resume(
         steps: 0,
     };
     session.train(stop, on_iteration)
+}
+
+/// The env a resume of the run in `out_dir` with `config` trains on: `config.env`, or
+/// `gym:TASK` for a run trained when `config.env` meant Gymnasium's env (see
+/// [`resume`]); `None` when the folder has no checkpoint yet (then it is `config.env`).
+pub fn resumed_env(out_dir: &Path, config: &TrainConfig) -> Option<String> {
+    let latest = checkpoint::latest(out_dir).ok()??;
+    Some(trained_through_gymnasium(&latest, &config.env).unwrap_or_else(|| config.env.clone()))
+}
+
+/// `gym:TASK` when `env` now means a native MuJoCo env but the checkpoint in `dir` holds env
+/// states written by the Gymnasium adapter (a run from before the native envs, when `Hopper`
+/// meant Gymnasium's Hopper-v5): such a run resumes on the adapter, whose states it has.
+fn trained_through_gymnasium(dir: &Path, env: &str) -> Option<String> {
+    if critic_envs::env_kind(env) != critic_envs::EnvKind::NativeMujoco {
+        return None;
+    }
+    let text = std::fs::read_to_string(dir.join(checkpoint::ENVS_FILE)).ok()?;
+    let state: critic_envs::VecEnvState = serde_json::from_str(&text).ok()?;
+    let by_adapter = state
+        .envs
+        .iter()
+        .flatten()
+        .any(|s| s.get("python").is_some());
+    by_adapter.then(|| format!("{}{}", critic_envs::GYMNASIUM_PREFIX, env))
 }
 
 /// An error unless `asked` is `saved` but for a `total_steps` at least as large.

@@ -131,11 +131,8 @@ impl MujocoEnv {
             action_space: Space::Box(BoxSpace::new(low, high)),
         };
         let obs_dim = env.observation().len();
-        env.observation_space = Space::Box(BoxSpace::uniform(
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            obs_dim,
-        ));
+        env.observation_space =
+            Space::Box(BoxSpace::uniform(f64::NEG_INFINITY, f64::INFINITY, obs_dim));
         Ok(env)
     }
 
@@ -222,8 +219,13 @@ impl Env for MujocoEnv {
         }
         self.data.rne_post_constraint();
         let after = self.task.position(&self.data);
-        let velocity = [(after[0] - before[0]) / self.dt, (after[1] - before[1]) / self.dt];
-        let outcome = self.task.outcome(&self.data, action, velocity, &self.init_qpos);
+        let velocity = [
+            (after[0] - before[0]) / self.dt,
+            (after[1] - before[1]) / self.dt,
+        ];
+        let outcome = self
+            .task
+            .outcome(&self.data, action, velocity, &self.init_qpos);
         self.episode.record(outcome.terminated);
         Ok(Step {
             obs: self.observation(),
@@ -240,16 +242,21 @@ impl Env for MujocoEnv {
     fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
         let saved = SavedState {
             env: self.id().to_string(),
-            physics: self.data.get_state(mjtState_::mjSTATE_INTEGRATION as u32).to_vec(),
+            physics: self
+                .data
+                .get_state(mjtState_::mjSTATE_INTEGRATION as u32)
+                .to_vec(),
             xpos: self.data.xpos().iter().flatten().copied().collect(),
             xipos: self.data.xipos().iter().flatten().copied().collect(),
             phase: self.episode.phase,
             rng: self.episode.rng.as_ref().map(RngState::save),
         };
-        serde_json::to_value(saved).map(Some).map_err(|e| EnvError::Other {
-            env: self.id().to_string(),
-            message: format!("cannot save the state: {e}"),
-        })
+        serde_json::to_value(saved)
+            .map(Some)
+            .map_err(|e| EnvError::Other {
+                env: self.id().to_string(),
+                message: format!("cannot save the state: {e}"),
+            })
     }
 
     fn load_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
@@ -267,7 +274,11 @@ impl Env for MujocoEnv {
         }
         let spec = mjtState_::mjSTATE_INTEGRATION as u32;
         let sizes = [
-            ("physics", saved.physics.len(), self.data.get_state(spec).len()),
+            (
+                "physics",
+                saved.physics.len(),
+                self.data.get_state(spec).len(),
+            ),
             ("xpos", saved.xpos.len(), 3 * self.data.xpos().len()),
             ("xipos", saved.xipos.len(), 3 * self.data.xipos().len()),
         ];
@@ -276,7 +287,12 @@ impl Env for MujocoEnv {
                 return Err(bad(format!("{name} needs {want} values, got {got}")));
             }
         }
-        let rng = saved.rng.as_ref().map(RngState::load).transpose().map_err(bad)?;
+        let rng = saved
+            .rng
+            .as_ref()
+            .map(RngState::load)
+            .transpose()
+            .map_err(bad)?;
         self.data.set_state(&saved.physics, spec);
         // The position stage of the last step: Ant and Humanoid read it before they step.
         for (dst, src) in self.data.xpos_mut().iter_mut().zip(saved.xpos.chunks(3)) {

@@ -165,7 +165,12 @@ impl Task {
                 .iter()
                 .chain(qvel)
                 .copied()
-                .chain(data.cfrc_ext()[1..].iter().flatten().map(|f| f.clamp(-1.0, 1.0)))
+                .chain(
+                    data.cfrc_ext()[1..]
+                        .iter()
+                        .flatten()
+                        .map(|f| f.clamp(-1.0, 1.0)),
+                )
                 .collect(),
             Task::Humanoid => qpos[2..]
                 .iter()
@@ -247,9 +252,7 @@ impl Task {
                 let survive = if healthy { 1.0 } else { 0.0 };
                 let ctrl_cost = 0.5 * sum_of_squares(action.iter().copied());
                 let contact_cost = 5e-4
-                    * sum_of_squares(
-                        data.cfrc_ext().iter().flatten().map(|f| f.clamp(-1.0, 1.0)),
-                    );
+                    * sum_of_squares(data.cfrc_ext().iter().flatten().map(|f| f.clamp(-1.0, 1.0)));
                 Outcome {
                     reward: (forward + survive) - (ctrl_cost + contact_cost),
                     terminated: !healthy,
@@ -270,8 +273,9 @@ impl Task {
                 let forward = 1.25 * x_velocity;
                 let survive = if healthy { 5.0 } else { 0.0 };
                 let ctrl_cost = 0.1 * sum_of_squares(data.ctrl().iter().copied());
-                let contact_cost = (5e-7 * sum_of_squares(data.cfrc_ext().iter().flatten().copied()))
-                    .clamp(f64::NEG_INFINITY, 10.0);
+                let contact_cost = (5e-7
+                    * sum_of_squares(data.cfrc_ext().iter().flatten().copied()))
+                .clamp(f64::NEG_INFINITY, 10.0);
                 Outcome {
                     reward: (forward + survive) - (ctrl_cost + contact_cost),
                     terminated: !healthy,
