@@ -96,8 +96,7 @@ pub struct TrainConfig {
     /// Run the critic's steps of each iteration on a thread of their own while the next
     /// iteration's rollout is collected (the rollout needs only the actor, and the advantages
     /// are fixed before the update). The run is the same, bit for bit, either way; off runs
-    /// the same steps one after the other. A resume may change it. Used on the flex backend;
-    /// on ndarray, wgpu and cuda the critic's steps always run in sequence.
+    /// the same steps one after the other. A resume may change it.
     pub overlap: bool,
 }
 

@@ -173,10 +173,9 @@ impl Trainer {
             .map_err(|e| TrainError::Setup(format!("cannot start {threads} CPU threads: {e}")))?
             .into();
         // The same number of kernel threads, so that the critic's steps compute exactly what
-        // they compute in `pool`. Only on flex: a GPU backend (or ndarray) runs its own kernels
-        // in parallel already, and two threads feeding one wgpu device made a run repeat
-        // itself only most of the time; there the critic's steps run in sequence.
-        let critic_pool = (config.overlap && crate::device::Backend::is_flex(&device))
+        // they compute in `pool`.
+        let critic_pool = config
+            .overlap
             .then(|| {
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(threads)
