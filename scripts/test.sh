@@ -17,6 +17,9 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
 bash scripts/setup-python.sh
 export CRITIC_VENV="$PWD/.venv"
+# Mesa's llvmpipe (the wgpu tests' device) adds its reductions in an order that changes with
+# its worker threads and the machine's load; one thread makes seeded wgpu runs repeat bit for bit.
+export LP_NUM_THREADS=1
 
 # Mesa's Vulkan driver (device "llvmpipe") for the wgpu tests on a machine without a GPU.
 if ! ls /usr/share/vulkan/icd.d/lvp_icd.*.json >/dev/null 2>&1; then
