@@ -118,8 +118,7 @@ impl RunFolder {
             .truncate(false)
             .open(&path)
             .map_err(|e| io("create the lock file", &path, e))?;
-        // SAFETY: flock on a file descriptor we own.
-        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+        if !try_flock_for(&file, LOCK_GRACE) {
             let pid = std::fs::read_to_string(&path).unwrap_or_default();
             return Err(TrainError::Io(format!(
                 "{} is in use by another critic process (pid {}); wait for it to finish or \
@@ -184,4 +183,26 @@ pub fn create_fresh_run_dir(root: &Path, config: &TrainConfig) -> Result<PathBuf
         }
     }
     unreachable!("some suffix is free")
+}
+
+/// How long [`RunFolder`] waits for a lock that is held. A process of this program that forks a
+/// child (any `Command::spawn`) shares its open lock with the child until the child's `exec`
+/// closes it (the lock file is close-on-exec): a run that has just ended in this process, or in
+/// one that spawned a child at that moment, can hold the lock for that instant. A real second
+/// run holds it far longer and is still refused.
+const LOCK_GRACE: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// `flock(LOCK_EX | LOCK_NB)` on `file`, retried for up to `grace`; whether it was taken.
+fn try_flock_for(file: &std::fs::File, grace: std::time::Duration) -> bool {
+    let start = std::time::Instant::now();
+    loop {
+        // SAFETY: flock on a file descriptor we own.
+        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
+            return true;
+        }
+        if start.elapsed() >= grace {
+            return false;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
 }
