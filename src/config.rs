@@ -62,6 +62,11 @@ pub struct TrainConfig {
     pub normalize_observations: bool,
     /// Normalised observations are clipped to `[-obs_clip, obs_clip]`.
     pub obs_clip: f64,
+    /// Normalise the advantages the policy loss uses, as CleanRL does:
+    /// `(A - mean(A)) / (std(A) + 1e-8)` with the unbiased standard deviation, over each
+    /// minibatch for PPO and over the whole batch for VPG's policy step. The value targets
+    /// `R = A + V_old` are left as they are. Off in the paper.
+    pub normalize_advantages: bool,
     /// The algorithm and its own settings.
     pub algo: Algo,
     /// Policy network.
@@ -117,6 +122,7 @@ impl Default for TrainConfig {
             max_grad_norm: 1.0,
             normalize_observations: true,
             obs_clip: 10.0,
+            normalize_advantages: false,
             algo: Algo::Vpg(Vpg::default()),
             actor: ActorConfig::default(),
             critic: CriticConfig::default(),
@@ -330,7 +336,27 @@ impl TrainConfig {
             .map_err(|e| ConfigError::Invalid(e.to_string()))?;
         self.algo
             .validate(self.batch_size())
-            .map_err(ConfigError::Invalid)
+            .map_err(ConfigError::Invalid)?;
+        if self.normalize_advantages {
+            let batch = self.batch_size();
+            let smallest = match &self.algo {
+                Algo::Vpg(_) => batch,
+                Algo::Ppo(p) if batch % p.minibatch_size == 0 => p.minibatch_size,
+                Algo::Ppo(p) => (batch % p.minibatch_size).min(p.minibatch_size),
+            };
+            if smallest < 2 {
+                return bad(format!(
+                    "normalize_advantages needs at least 2 advantages in every batch it \
+                     normalises, but {} has one of {smallest} (batch {batch}): change \
+                     num_envs, num_steps or algo.minibatch_size, or turn it off",
+                    match &self.algo {
+                        Algo::Vpg(_) => "the batch",
+                        Algo::Ppo(_) => "a minibatch",
+                    }
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -411,6 +437,7 @@ mod tests {
             }
         );
         assert!(c.normalize_observations);
+        assert!(!c.normalize_advantages);
         c.validate().unwrap();
     }
 
@@ -568,6 +595,7 @@ mod tests {
                 max_grad_norm in 1e-6f64..1e6,
                 obs_clip in 1e-3f64..1e9,
                 normalize_observations: bool,
+                normalize_advantages: bool,
                 algo in algo(),
                 hidden in proptest::collection::vec(1usize..300, 0..4),
                 log_std_init in -10.0f64..=2.0,
@@ -591,6 +619,7 @@ mod tests {
                     max_grad_norm,
                     normalize_observations,
                     obs_clip,
+                    normalize_advantages,
                     algo,
                     actor: ActorConfig { hidden: hidden.clone(), log_std_init },
                     critic: CriticConfig { hidden },
@@ -655,5 +684,42 @@ mod tests {
             ..Default::default()
         };
         assert!(c.validate().is_err());
+    }
+
+    #[test]
+    fn advantage_normalisation_refuses_batches_of_one() {
+        let with = |algo: Algo, num_envs: usize, num_steps: usize| TrainConfig {
+            normalize_advantages: true,
+            algo,
+            num_envs,
+            num_steps,
+            ..Default::default()
+        };
+        let ppo = |minibatch_size| {
+            Algo::Ppo(Ppo {
+                minibatch_size,
+                ..Default::default()
+            })
+        };
+        for (c, ok) in [
+            (with(Algo::Vpg(Vpg::default()), 16, 128), true),
+            (with(Algo::Vpg(Vpg::default()), 1, 1), false),
+            (with(ppo(64), 16, 128), true),
+            (with(ppo(1), 16, 128), false),
+            // 2049 = 32 * 64 + 1: the last minibatch holds one transition.
+            (with(ppo(64), 1, 2049), false),
+            (with(ppo(64), 1, 2050), true),
+        ] {
+            match c.validate() {
+                Ok(()) => assert!(ok, "{:?} {}", c.algo, c.batch_size()),
+                Err(e) => {
+                    assert!(!ok, "{e}");
+                    assert!(
+                        e.to_string()
+                            .contains("normalize_advantages needs at least 2")
+                    );
+                }
+            }
+        }
     }
 }

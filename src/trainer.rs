@@ -196,7 +196,7 @@ impl Trainer {
             .actor
             .init(obs_dim, &action_space, &mut init_rng, &train_device);
         let critic = config.critic.init(obs_dim, &mut init_rng, &train_device);
-        let agent = Agent::new(
+        let mut agent = Agent::new(
             actor,
             critic,
             config.policy_lr,
@@ -204,6 +204,7 @@ impl Trainer {
             config.adam_epsilon,
             config.max_grad_norm,
         );
+        agent.normalize_advantages = config.normalize_advantages;
 
         let mut normalizer = ObsNormalizer::new(obs_dim);
         normalizer.clip = config.obs_clip;

@@ -52,6 +52,9 @@ pub struct Agent {
     pub value_lr: f64,
     /// Each network's gradients are clipped to this global L2 norm.
     pub max_grad_norm: f64,
+    /// Whether the policy loss normalises its advantages (see
+    /// [`ActorLearner::policy_advantages`]); off in [`Agent::new`].
+    pub normalize_advantages: bool,
 }
 
 impl Agent {
@@ -73,6 +76,7 @@ impl Agent {
             policy_lr,
             value_lr,
             max_grad_norm,
+            normalize_advantages: false,
         }
     }
 
@@ -86,6 +90,7 @@ impl Agent {
                 optim: &mut self.actor_optim,
                 lr: self.policy_lr,
                 max_grad_norm: self.max_grad_norm,
+                normalize_advantages: self.normalize_advantages,
             },
             CriticLearner {
                 critic: &mut self.critic,
@@ -169,9 +174,21 @@ pub struct ActorLearner<'a> {
     optim: &'a mut ModuleOptimizer,
     lr: f64,
     max_grad_norm: f64,
+    normalize_advantages: bool,
 }
 
 impl ActorLearner<'_> {
+    /// The advantages the policy loss uses for `advantages` (a minibatch's, or the whole
+    /// batch's): as they are, or normalised by [`normalize_advantages`] when the agent's
+    /// `normalize_advantages` is on.
+    pub fn policy_advantages(&self, advantages: Tensor<1>) -> Tensor<1> {
+        if self.normalize_advantages {
+            normalize_advantages(advantages)
+        } else {
+            advantages
+        }
+    }
+
     /// Clips the actor's gradients in `grads` and takes one Adam step; returns the norm before
     /// clipping. A non-finite norm is an error and the step is not taken; `during` names the
     /// place in the update for the message.
@@ -277,6 +294,31 @@ impl Batch {
             len,
         }
     }
+}
+
+/// Added to the standard deviation in [`normalize_advantages`] (CleanRL's 1e-8).
+pub const ADVANTAGE_EPSILON: f64 = 1e-8;
+
+/// CleanRL's advantage normalisation: `(A - mean(A)) / (std(A) + 1e-8)`, with the unbiased
+/// standard deviation (`n - 1` in the denominator, as torch's `Tensor.std()`), computed in
+/// `f64`. The result is on `advantages`' device, without gradient.
+///
+/// # Panics
+/// If `advantages` has fewer than 2 elements (the unbiased std is undefined; the config
+/// refuses minibatches of 1 with `normalize_advantages`).
+pub fn normalize_advantages(advantages: Tensor<1>) -> Tensor<1> {
+    let device = advantages.device();
+    let a = crate::tensor::to_f64s(advantages);
+    let n = a.len();
+    assert!(
+        n >= 2,
+        "advantage normalisation needs at least 2 advantages, got {n}"
+    );
+    let mean = a.iter().sum::<f64>() / n as f64;
+    let var = a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let scale = var.sqrt() + ADVANTAGE_EPSILON;
+    let out: Vec<f32> = a.iter().map(|x| ((x - mean) / scale) as f32).collect();
+    Tensor::from_data(TensorData::new(out, [n]), &device)
 }
 
 /// Reads a one-element tensor as `f64`.

@@ -15,7 +15,9 @@ mod clip;
 mod ppo;
 mod vpg;
 
-pub use agent::{ActorLearner, Agent, Batch, CriticLearner, NonFinite};
+pub use agent::{
+    ADVANTAGE_EPSILON, ActorLearner, Agent, Batch, CriticLearner, NonFinite, normalize_advantages,
+};
 pub use clip::clip_grad_norm;
 pub use ppo::Ppo;
 pub use vpg::Vpg;
@@ -251,3 +253,6 @@ pub(crate) fn ratio_stats(log_ratio: &[f32]) -> (f64, f64, f64) {
     }
     (max, min, kl / log_ratio.len().max(1) as f64)
 }
+
+#[cfg(test)]
+mod tests;

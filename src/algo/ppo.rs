@@ -14,8 +14,9 @@ use crate::tensor::to_f32s;
 ///
 /// Each update: `epochs` passes over the batch in shuffled minibatches; on each minibatch one
 /// Adam step for the actor on `-mean(min(r A, clip(r, 1 - eps, 1 + eps) A))` and one for the
-/// critic on `mean((V - R)^2)`, each network's gradient clipped to a global L2 norm. No
-/// advantage normalisation, no entropy bonus.
+/// critic on `mean((V - R)^2)`, each network's gradient clipped to a global L2 norm. With
+/// `normalize_advantages` each minibatch's advantages are normalised on their own (CleanRL);
+/// the value targets never are.
 ///
 /// Actor and critic share no parameters, so the gradient of the summed loss is each loss's own
 /// gradient: critic takes the actor's steps over all minibatches, then the critic's over the
@@ -129,7 +130,7 @@ impl PolicyUpdate for Ppo {
             let during = || self.during(batch.len, epoch, m);
             let obs = batch.obs.clone().select(0, idx.clone());
             let actions = batch.actions.clone().select(0, idx.clone());
-            let adv = batch.advantages.clone().select(0, idx.clone());
+            let adv = learner.policy_advantages(batch.advantages.clone().select(0, idx.clone()));
             let old = old_log_prob.clone().select(0, idx);
 
             let log_ratio = learner.actor.forward(obs).log_prob(actions) - old;

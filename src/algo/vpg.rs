@@ -13,7 +13,8 @@ use crate::tensor::to_f32s;
 ///
 /// Each update: `value_steps` Adam steps on `mean((V(s) - R)^2)` over the whole batch, and one
 /// Adam step on `-mean(log pi(a|s) * A)`, each network's gradient clipped to a global L2 norm.
-/// The paper takes the value steps first; the advantages are fixed before either, so the policy
+/// With `normalize_advantages` the policy step uses the advantages normalised over the whole
+/// batch. The paper takes the value steps first; the advantages are fixed before either, so the policy
 /// step does not depend on them, and critic takes it first (the value steps may then run while
 /// the next rollout is collected).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -54,7 +55,8 @@ impl PolicyUpdate for Vpg {
         let dist = learner.actor.forward(batch.obs.clone());
         let log_prob = dist.log_prob(batch.actions.clone());
         let entropy = scalar(dist.mean_entropy().detach());
-        let loss = (log_prob.clone() * batch.advantages.clone()).mean().neg();
+        let advantages = learner.policy_advantages(batch.advantages.clone());
+        let loss = (log_prob.clone() * advantages).mean().neg();
         let mut grads = loss.backward();
         let during = || "the policy step".to_string();
         let policy_loss = finite(scalar(loss), "actor", "loss", during)?;
