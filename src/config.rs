@@ -67,6 +67,10 @@ pub struct TrainConfig {
     /// minibatch for PPO and over the whole batch for VPG's policy step. The value targets
     /// `R = A + V_old` are left as they are. Off in the paper.
     pub normalize_advantages: bool,
+    /// Weight of the entropy bonus: the policy loss is less `entropy_coef` times the policy's
+    /// mean entropy (the Gaussian's, from its state-independent log-std; the categorical's
+    /// on discrete envs), for VPG's policy step and each PPO minibatch. 0 in the paper.
+    pub entropy_coef: f64,
     /// The algorithm and its own settings.
     pub algo: Algo,
     /// Policy network.
@@ -123,6 +127,7 @@ impl Default for TrainConfig {
             normalize_observations: true,
             obs_clip: 10.0,
             normalize_advantages: false,
+            entropy_coef: 0.0,
             algo: Algo::Vpg(Vpg::default()),
             actor: ActorConfig::default(),
             critic: CriticConfig::default(),
@@ -314,6 +319,13 @@ impl TrainConfig {
                 self.obs_clip
             ));
         }
+        if !(self.entropy_coef >= 0.0 && self.entropy_coef.is_finite()) {
+            return bad(format!(
+                "entropy_coef must be a finite number of at least 0 (got {}; the paper uses 0, \
+                 CleanRL's PPO 0 for MuJoCo and 0.01 for Atari)",
+                self.entropy_coef
+            ));
+        }
         if self.actor.hidden.contains(&0) || self.critic.hidden.contains(&0) {
             return bad("hidden layer widths must be at least 1".into());
         }
@@ -438,6 +450,7 @@ mod tests {
         );
         assert!(c.normalize_observations);
         assert!(!c.normalize_advantages);
+        assert_eq!(c.entropy_coef, 0.0);
         c.validate().unwrap();
     }
 
@@ -550,6 +563,20 @@ mod tests {
                 },
                 "seed must be at most",
             ),
+            (
+                TrainConfig {
+                    entropy_coef: -0.01,
+                    ..Default::default()
+                },
+                "entropy_coef must be a finite number of at least 0",
+            ),
+            (
+                TrainConfig {
+                    entropy_coef: f64::NAN,
+                    ..Default::default()
+                },
+                "entropy_coef must be",
+            ),
         ];
         for (c, want) in cases {
             let err = c.validate().unwrap_err().to_string();
@@ -596,6 +623,7 @@ mod tests {
                 obs_clip in 1e-3f64..1e9,
                 normalize_observations: bool,
                 normalize_advantages: bool,
+                entropy_coef in 0.0f64..1.0,
                 algo in algo(),
                 hidden in proptest::collection::vec(1usize..300, 0..4),
                 log_std_init in -10.0f64..=2.0,
@@ -620,6 +648,7 @@ mod tests {
                     normalize_observations,
                     obs_clip,
                     normalize_advantages,
+                    entropy_coef,
                     algo,
                     actor: ActorConfig { hidden: hidden.clone(), log_std_init },
                     critic: CriticConfig { hidden },

@@ -205,6 +205,7 @@ impl Trainer {
             config.max_grad_norm,
         );
         agent.normalize_advantages = config.normalize_advantages;
+        agent.entropy_coef = config.entropy_coef;
 
         let mut normalizer = ObsNormalizer::new(obs_dim);
         normalizer.clip = config.obs_clip;

@@ -2,7 +2,7 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, OptimizerRecord}
 use burn::tensor::{Device, Gradients, Tensor, TensorData};
 
 use super::clip::clip_grad_norm;
-use crate::nn::{Actor, Critic};
+use crate::nn::{Actor, Critic, PolicyOutput};
 
 /// A loss or gradient that is NaN or infinite. The update that met it stopped before the
 /// gradient reached the optimizer, so no parameter took a non-finite step.
@@ -55,6 +55,9 @@ pub struct Agent {
     /// Whether the policy loss normalises its advantages (see
     /// [`ActorLearner::policy_advantages`]); off in [`Agent::new`].
     pub normalize_advantages: bool,
+    /// The weight of the entropy bonus in the policy loss (see
+    /// [`ActorLearner::with_entropy_bonus`]); 0 in [`Agent::new`].
+    pub entropy_coef: f64,
 }
 
 impl Agent {
@@ -77,6 +80,7 @@ impl Agent {
             value_lr,
             max_grad_norm,
             normalize_advantages: false,
+            entropy_coef: 0.0,
         }
     }
 
@@ -91,6 +95,7 @@ impl Agent {
                 lr: self.policy_lr,
                 max_grad_norm: self.max_grad_norm,
                 normalize_advantages: self.normalize_advantages,
+                entropy_coef: self.entropy_coef,
             },
             CriticLearner {
                 critic: &mut self.critic,
@@ -175,9 +180,31 @@ pub struct ActorLearner<'a> {
     lr: f64,
     max_grad_norm: f64,
     normalize_advantages: bool,
+    entropy_coef: f64,
 }
 
 impl ActorLearner<'_> {
+    /// The loss a policy step minimises: `policy_loss - entropy_coef * mean entropy of dist`
+    /// (the policy's distribution on the same observations), or `policy_loss` itself when
+    /// `entropy_coef` is 0.
+    pub fn with_entropy_bonus(&self, policy_loss: Tensor<1>, dist: &PolicyOutput) -> Tensor<1> {
+        if self.entropy_coef == 0.0 {
+            policy_loss
+        } else {
+            policy_loss - dist.mean_entropy().mul_scalar(self.entropy_coef)
+        }
+    }
+
+    /// The policy loss without the entropy bonus, as a number, given the value `loss` of
+    /// [`ActorLearner::with_entropy_bonus`] of `policy_loss` (the same when there is no bonus).
+    pub fn policy_loss_of(&self, loss: f64, policy_loss: Tensor<1>) -> f64 {
+        if self.entropy_coef == 0.0 {
+            loss
+        } else {
+            scalar(policy_loss.detach())
+        }
+    }
+
     /// The advantages the policy loss uses for `advantages` (a minibatch's, or the whole
     /// batch's): as they are, or normalised by [`normalize_advantages`] when the agent's
     /// `normalize_advantages` is on.

@@ -16,7 +16,8 @@ use crate::tensor::to_f32s;
 /// Adam step for the actor on `-mean(min(r A, clip(r, 1 - eps, 1 + eps) A))` and one for the
 /// critic on `mean((V - R)^2)`, each network's gradient clipped to a global L2 norm. With
 /// `normalize_advantages` each minibatch's advantages are normalised on their own (CleanRL);
-/// the value targets never are.
+/// the value targets never are. With `entropy_coef` each minibatch's policy loss is less that
+/// times the policy's mean entropy on the minibatch.
 ///
 /// Actor and critic share no parameters, so the gradient of the summed loss is each loss's own
 /// gradient: critic takes the actor's steps over all minibatches, then the critic's over the
@@ -133,13 +134,16 @@ impl PolicyUpdate for Ppo {
             let adv = learner.policy_advantages(batch.advantages.clone().select(0, idx.clone()));
             let old = old_log_prob.clone().select(0, idx);
 
-            let log_ratio = learner.actor.forward(obs).log_prob(actions) - old;
+            let dist = learner.actor.forward(obs);
+            let log_ratio = dist.log_prob(actions) - old;
             let ratio = log_ratio.clone().exp();
             let unclipped = ratio.clone() * adv.clone();
             let clipped_obj = ratio.clone().clamp(1.0 - eps, 1.0 + eps) * adv;
             let pg_loss = unclipped.min_pair(clipped_obj).mean().neg();
-            let mut grads = pg_loss.backward();
-            let pg = finite(scalar(pg_loss), "actor", "loss", during)?;
+            let loss = learner.with_entropy_bonus(pg_loss.clone(), &dist);
+            let mut grads = loss.backward();
+            let loss = finite(scalar(loss), "actor", "loss", during)?;
+            let pg = learner.policy_loss_of(loss, pg_loss);
             p_norm += learner.step(&mut grads, during)?;
 
             policy_loss += pg;

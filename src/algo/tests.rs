@@ -145,3 +145,130 @@ fn ppo_normalises_each_minibatch_on_its_own() {
     run(&mut raw_agent, &raw);
     assert!(actor_output(&raw_agent) != actor_output(&off));
 }
+
+/// The log-std of a Gaussian agent's actor.
+fn log_std(agent: &Agent) -> f32 {
+    *actor_output(agent).last().unwrap()
+}
+
+#[test]
+fn the_entropy_bonus_raises_the_gaussian_log_std_by_hand() {
+    // With zero advantages the only gradient is that of -c * entropy, and the Gaussian's
+    // entropy is sum(log_std) + const: d/d log_std = -c = -0.1, nothing else moves. An Adam
+    // step from fresh moments moves log_std by lr * g / (|g| + eps) = 1e-2 * 0.1 / (0.1 +
+    // 1e-8), so -0.5 becomes -0.49 after one step (VPG) and -0.48 after two (PPO, two
+    // minibatches of 2); the global norm 0.1 is under the clip of 1.
+    let zero = batch(&[0.0; 4]);
+    let mut vpg_agent = agent(5);
+    vpg_agent.entropy_coef = 0.1;
+    let before = actor_output(&vpg_agent);
+    let stats = Vpg { value_steps: 1 }
+        .update(
+            &mut vpg_agent,
+            &zero,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(0),
+        )
+        .unwrap();
+    let after = actor_output(&vpg_agent);
+    assert_eq!(&after[..4], &before[..4], "the means do not move");
+    assert!(
+        (log_std(&vpg_agent) - -0.49).abs() < 1e-6,
+        "{}",
+        log_std(&vpg_agent)
+    );
+    assert!((stats.policy_grad_norm - 0.1).abs() < 1e-6);
+    assert_eq!(
+        stats.policy_loss, 0.0,
+        "the logged loss is the surrogate's, without the bonus"
+    );
+    // The entropy reported is the one before the step: 0.5 + 0.5 ln(2 pi) - 0.5.
+    assert!(
+        (stats.entropy - 0.918_938_5).abs() < 1e-6,
+        "{}",
+        stats.entropy
+    );
+
+    let mut ppo_agent = agent(5);
+    ppo_agent.entropy_coef = 0.1;
+    let ppo = Ppo {
+        epochs: 1,
+        minibatch_size: 2,
+        clip_epsilon: 0.2,
+    };
+    ppo.update(
+        &mut ppo_agent,
+        &zero,
+        &mut rand_chacha::ChaCha8Rng::seed_from_u64(0),
+    )
+    .unwrap();
+    assert_eq!(&actor_output(&ppo_agent)[..4], &before[..4]);
+    assert!(
+        (log_std(&ppo_agent) - -0.48).abs() < 1e-6,
+        "{}",
+        log_std(&ppo_agent)
+    );
+
+    // Without the bonus nothing moves at all.
+    let mut none = agent(5);
+    Vpg { value_steps: 1 }
+        .update(
+            &mut none,
+            &zero,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(0),
+        )
+        .unwrap();
+    assert_eq!(actor_output(&none), before);
+}
+
+#[test]
+fn the_entropy_bonus_raises_a_categorical_policys_entropy() {
+    let device = device();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+    let actor = ActorConfig {
+        hidden: vec![4],
+        log_std_init: -0.5,
+    }
+    .init(2, &Space::Discrete(3), &mut rng, &device);
+    let critic = CriticConfig { hidden: vec![4] }.init(2, &mut rng, &device);
+    let make = |coef: f64| {
+        let mut a = Agent::new(actor.clone(), critic.clone(), 1e-4, 1e-2, 1e-8, 1.0);
+        a.entropy_coef = coef;
+        a
+    };
+    let b = Batch::new(
+        &[0.5, -1.0, 1.5, 0.25, -0.75, 2.0, 1.0, 1.0],
+        &[0.0, 1.0, 2.0, 1.0],
+        &[0.0; 4],
+        &[1.0, -2.0, 0.5, 3.0],
+        &device,
+    );
+    let entropy = |a: &Agent| scalar_of(a.actor.forward(b.obs.clone()).mean_entropy());
+    let start = entropy(&make(0.0));
+    for algo in [
+        Algo::Vpg(Vpg { value_steps: 1 }),
+        Algo::Ppo(Ppo {
+            epochs: 2,
+            minibatch_size: 4,
+            clip_epsilon: 0.2,
+        }),
+    ] {
+        let mut on = make(0.5);
+        let stats = algo
+            .update(&mut on, &b, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0))
+            .unwrap();
+        assert!((stats.entropy - start).abs() < 1e-6);
+        assert!(entropy(&on) > start, "{} vs {start}", entropy(&on));
+        let mut off = make(0.0);
+        algo.update(&mut off, &b, &mut rand_chacha::ChaCha8Rng::seed_from_u64(0))
+            .unwrap();
+        assert_eq!(
+            entropy(&off),
+            start,
+            "zero advantages and no bonus: no step"
+        );
+    }
+}
+
+fn scalar_of(t: Tensor<1>) -> f64 {
+    t.into_scalar::<f32>() as f64
+}

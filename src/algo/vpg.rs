@@ -14,7 +14,8 @@ use crate::tensor::to_f32s;
 /// Each update: `value_steps` Adam steps on `mean((V(s) - R)^2)` over the whole batch, and one
 /// Adam step on `-mean(log pi(a|s) * A)`, each network's gradient clipped to a global L2 norm.
 /// With `normalize_advantages` the policy step uses the advantages normalised over the whole
-/// batch. The paper takes the value steps first; the advantages are fixed before either, so the policy
+/// batch; with `entropy_coef` the policy loss is less that times the policy's mean entropy.
+/// The paper takes the value steps first; the advantages are fixed before either, so the policy
 /// step does not depend on them, and critic takes it first (the value steps may then run while
 /// the next rollout is collected).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -56,10 +57,12 @@ impl PolicyUpdate for Vpg {
         let log_prob = dist.log_prob(batch.actions.clone());
         let entropy = scalar(dist.mean_entropy().detach());
         let advantages = learner.policy_advantages(batch.advantages.clone());
-        let loss = (log_prob.clone() * advantages).mean().neg();
+        let pg_loss = (log_prob.clone() * advantages).mean().neg();
+        let loss = learner.with_entropy_bonus(pg_loss.clone(), &dist);
         let mut grads = loss.backward();
         let during = || "the policy step".to_string();
-        let policy_loss = finite(scalar(loss), "actor", "loss", during)?;
+        let loss = finite(scalar(loss), "actor", "loss", during)?;
+        let policy_loss = learner.policy_loss_of(loss, pg_loss);
         let policy_grad_norm = learner.step(&mut grads, during)?;
 
         let new_log_prob = learner
