@@ -50,10 +50,16 @@ pub struct TrainConfig {
     pub gamma: f64,
     /// GAE lambda.
     pub gae_lambda: f64,
-    /// Adam learning rate of the policy network (constant).
+    /// Adam learning rate of the policy network (constant, unless `anneal_lr`).
     pub policy_lr: f64,
-    /// Adam learning rate of the value network (constant).
+    /// Adam learning rate of the value network (constant, unless `anneal_lr`).
     pub value_lr: f64,
+    /// Decay both learning rates linearly, as CleanRL does: iteration `i` (from 1) of `n`
+    /// uses `(1 - (i - 1) / n) * lr`, the full rate at iteration 1 and `lr / n` at the last.
+    /// It depends on the iteration counter alone, so a resumed run keeps the schedule (a
+    /// resume that changes `total_steps` changes `n`, and the rates from then on). Off in the
+    /// paper.
+    pub anneal_lr: bool,
     /// Adam epsilon (PyTorch's 1e-8; Burn's default is 1e-5).
     pub adam_epsilon: f64,
     /// Global L2 norm each network's gradient is clipped to.
@@ -122,6 +128,7 @@ impl Default for TrainConfig {
             gae_lambda: 0.95,
             policy_lr: 3e-4,
             value_lr: 3e-4,
+            anneal_lr: false,
             adam_epsilon: 1e-8,
             max_grad_norm: 1.0,
             normalize_observations: true,
@@ -231,6 +238,16 @@ impl TrainConfig {
     /// Iterations the run takes: `total_steps` rounded up to whole batches.
     pub fn iterations(&self) -> u64 {
         self.total_steps.div_ceil(self.batch_size() as u64)
+    }
+
+    /// The learning rates `(policy, value)` of iteration `iteration` (1-based): `policy_lr`
+    /// and `value_lr`, times `1 - (iteration - 1) / iterations()` with `anneal_lr`.
+    pub fn learning_rates(&self, iteration: u64) -> (f64, f64) {
+        if !self.anneal_lr {
+            return (self.policy_lr, self.value_lr);
+        }
+        let frac = 1.0 - (iteration.saturating_sub(1)) as f64 / self.iterations() as f64;
+        (frac * self.policy_lr, frac * self.value_lr)
     }
 
     /// Checks every value, with a message that says what is allowed.
@@ -451,6 +468,9 @@ mod tests {
         assert!(c.normalize_observations);
         assert!(!c.normalize_advantages);
         assert_eq!(c.entropy_coef, 0.0);
+        assert!(!c.anneal_lr);
+        assert_eq!(c.learning_rates(1), (3e-4, 3e-4));
+        assert_eq!(c.learning_rates(400), (3e-4, 3e-4));
         c.validate().unwrap();
     }
 
@@ -623,6 +643,7 @@ mod tests {
                 obs_clip in 1e-3f64..1e9,
                 normalize_observations: bool,
                 normalize_advantages: bool,
+                anneal_lr: bool,
                 entropy_coef in 0.0f64..1.0,
                 algo in algo(),
                 hidden in proptest::collection::vec(1usize..300, 0..4),
@@ -648,6 +669,7 @@ mod tests {
                     normalize_observations,
                     obs_clip,
                     normalize_advantages,
+                    anneal_lr,
                     entropy_coef,
                     algo,
                     actor: ActorConfig { hidden: hidden.clone(), log_std_init },
@@ -713,6 +735,32 @@ mod tests {
             ..Default::default()
         };
         assert!(c.validate().is_err());
+    }
+
+    #[test]
+    fn annealed_learning_rates_fall_linearly_as_cleanrls() {
+        // 4 iterations of 2048: lr * (1 - (i - 1) / 4).
+        let c = TrainConfig {
+            anneal_lr: true,
+            policy_lr: 1e-3,
+            value_lr: 2e-3,
+            total_steps: 4 * 2048,
+            ..Default::default()
+        };
+        assert_eq!(c.iterations(), 4);
+        let rates: Vec<(f64, f64)> = (1..=4).map(|i| c.learning_rates(i)).collect();
+        let want = [(1e-3, 2e-3), (7.5e-4, 1.5e-3), (5e-4, 1e-3), (2.5e-4, 5e-4)];
+        for ((p, v), (wp, wv)) in rates.iter().zip(want) {
+            assert!(
+                (p - wp).abs() < 1e-18 && (v - wv).abs() < 1e-18,
+                "{rates:?}"
+            );
+        }
+        assert_eq!(
+            c.learning_rates(1),
+            (1e-3, 2e-3),
+            "iteration 1 takes the full rate"
+        );
     }
 
     #[test]

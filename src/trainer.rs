@@ -371,6 +371,10 @@ impl Trainer {
             &adv.returns,
             &self.device.clone().autodiff(),
         );
+        if self.config.anneal_lr {
+            (self.agent.policy_lr, self.agent.value_lr) =
+                self.config.learning_rates(self.iteration + 1);
+        }
         let algo = self.config.algo.clone();
         let plan = algo.plan(batch.len, &mut self.update_rng);
         let actor_stats = match algo.update_actor(&mut self.agent.split().0, &batch, &plan) {
