@@ -73,6 +73,12 @@ pub struct TrainConfig {
     /// minibatch for PPO and over the whole batch for VPG's policy step. The value targets
     /// `R = A + V_old` are left as they are. Off in the paper.
     pub normalize_advantages: bool,
+    /// Scale the rewards training sees as Gymnasium's `NormalizeReward`: each env keeps a
+    /// discounted return `G = G * gamma * (1 - terminated) + r`, and rewards are divided by
+    /// `sqrt(var + 1e-8)` of a running variance of the `G`s (shared by the envs, updated each
+    /// step); see [`crate::reward_norm`]. The logged episode returns stay raw; the state is
+    /// saved in checkpoints. Off in the paper.
+    pub normalize_rewards: bool,
     /// Weight of the entropy bonus: the policy loss is less `entropy_coef` times the policy's
     /// mean entropy (the Gaussian's, from its state-independent log-std; the categorical's
     /// on discrete envs), for VPG's policy step and each PPO minibatch. 0 in the paper.
@@ -134,6 +140,7 @@ impl Default for TrainConfig {
             normalize_observations: true,
             obs_clip: 10.0,
             normalize_advantages: false,
+            normalize_rewards: false,
             entropy_coef: 0.0,
             algo: Algo::Vpg(Vpg::default()),
             actor: ActorConfig::default(),
@@ -469,6 +476,7 @@ mod tests {
         assert!(!c.normalize_advantages);
         assert_eq!(c.entropy_coef, 0.0);
         assert!(!c.anneal_lr);
+        assert!(!c.normalize_rewards);
         assert_eq!(c.learning_rates(1), (3e-4, 3e-4));
         assert_eq!(c.learning_rates(400), (3e-4, 3e-4));
         c.validate().unwrap();
@@ -643,6 +651,7 @@ mod tests {
                 obs_clip in 1e-3f64..1e9,
                 normalize_observations: bool,
                 normalize_advantages: bool,
+                normalize_rewards: bool,
                 anneal_lr: bool,
                 entropy_coef in 0.0f64..1.0,
                 algo in algo(),
@@ -669,6 +678,7 @@ mod tests {
                     normalize_observations,
                     obs_clip,
                     normalize_advantages,
+                    normalize_rewards,
                     anneal_lr,
                     entropy_coef,
                     algo,

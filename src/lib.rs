@@ -47,6 +47,7 @@ pub mod nn;
 pub mod plot;
 pub mod policy;
 pub mod presets;
+pub mod reward_norm;
 pub mod run;
 pub mod tensor;
 pub mod trainer;

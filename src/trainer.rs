@@ -43,6 +43,7 @@ use crate::config::TrainConfig;
 pub use crate::error::TrainError;
 use crate::eval::{EvalSettings, EvalStats, evaluate};
 use crate::nn::Actor;
+use crate::reward_norm::RewardNormalizer;
 use crate::tensor::{rows_to_tensor, to_f32s, to_f64s};
 
 /// Diagnostics of one iteration: one row of `progress.csv`.
@@ -86,6 +87,8 @@ struct Collected {
     /// The normaliser, updated with every observation of the rollout.
     normalizer: ObsNormalizer,
     action_rng: ChaCha8Rng,
+    /// The reward normaliser, updated with every step of the rollout (`normalize_rewards`).
+    reward_normalizer: Option<RewardNormalizer>,
     /// The episodes that ended, in the order they ended.
     episodes: Vec<EpisodeStats>,
     /// Buffer indices of the steps that truncated their episode (and did not terminate it).
@@ -130,6 +133,8 @@ pub struct Trainer {
     recent_returns: VecDeque<f64>,
     /// The losses of the last iteration, for the message of a non-finite update.
     last_losses: Option<LastLosses>,
+    /// Reward normalisation's state, with `normalize_rewards`.
+    reward_normalizer: Option<RewardNormalizer>,
     /// The thread pool the backend's kernels run in (see `TrainConfig::cpu_threads`).
     pool: std::sync::Arc<rayon::ThreadPool>,
     /// With `overlap`: as many threads again, for the critic's steps while the next rollout
@@ -214,6 +219,7 @@ impl Trainer {
             normalizer.update_and_normalize(&mut obs);
         }
         let buffer = RolloutBuffer::new(config.num_steps, config.num_envs, obs_dim, act_dim);
+        let (config_normalize_rewards, num_envs) = (config.normalize_rewards, config.num_envs);
         Ok(Self {
             action_rng: rng(config.seed, 1),
             update_rng: rng(config.seed, 2),
@@ -229,6 +235,7 @@ impl Trainer {
             env_steps: 0,
             recent_returns: VecDeque::new(),
             last_losses: None,
+            reward_normalizer: config_normalize_rewards.then(|| RewardNormalizer::new(num_envs)),
             pool,
             critic_pool,
             ahead: None,
@@ -344,6 +351,7 @@ impl Trainer {
                     self.obs.clone(),
                     self.normalizer.clone(),
                     self.action_rng.clone(),
+                    self.reward_normalizer.clone(),
                 );
                 let collected = collect(
                     &mut self.envs,
@@ -398,6 +406,7 @@ impl Trainer {
                     self.obs.clone(),
                     self.normalizer.clone(),
                     self.action_rng.clone(),
+                    self.reward_normalizer.clone(),
                 );
                 let (_, mut critic) = self.agent.split();
                 let (envs, buffer, config, device) =
@@ -506,6 +515,8 @@ impl Trainer {
         self.obs.clone_from(&collected.obs);
         self.normalizer = collected.normalizer.clone();
         self.action_rng = collected.action_rng.clone();
+        self.reward_normalizer
+            .clone_from(&collected.reward_normalizer);
         self.env_steps += self.config.batch_size() as u64;
         let (mut ret_sum, mut len_sum) = (0.0, 0.0);
         for ep in &collected.episodes {
@@ -592,7 +603,22 @@ impl Trainer {
             action_rng: RngState::of(&self.action_rng),
             update_rng: RngState::of(&self.update_rng),
             last_losses: self.last_losses.clone(),
+            reward_normalizer: self.reward_normalizer.clone(),
         };
+        let reward_state_finite = state.reward_normalizer.as_ref().is_none_or(|n| {
+            n.returns
+                .iter()
+                .chain(&n.stats.mean)
+                .chain(&n.stats.var)
+                .all(|x| x.is_finite())
+        });
+        if !reward_state_finite {
+            return Err(TrainError::Io(
+                "the reward normaliser's returns or statistics are not finite; not writing a \
+                 checkpoint"
+                    .into(),
+            ));
+        }
         if state.obs.iter().any(|x| !x.is_finite()) {
             return Err(TrainError::Io(
                 "the current observations are not finite; not writing a checkpoint".into(),
@@ -653,6 +679,27 @@ impl Trainer {
                 "{} does not fit this run ({} observation values, expected {n})",
                 dir.join(ckpt::TRAINER_FILE).display(),
                 state.obs.len()
+            )));
+        }
+        let reward_state_fits = match &state.reward_normalizer {
+            None => !self.config.normalize_rewards,
+            Some(n) => {
+                self.config.normalize_rewards
+                    && n.returns.len() == self.envs.num_envs()
+                    && n.stats.dim() == 1
+            }
+        };
+        if !reward_state_fits {
+            return Err(TrainError::Io(format!(
+                "{} does not fit this run: its reward normaliser state is {} but \
+                 normalize_rewards is {} for {} envs",
+                dir.join(ckpt::TRAINER_FILE).display(),
+                match &state.reward_normalizer {
+                    None => "missing".to_string(),
+                    Some(n) => format!("for {} envs", n.returns.len()),
+                },
+                self.config.normalize_rewards,
+                self.envs.num_envs()
             )));
         }
         let bad_rng =
@@ -719,6 +766,7 @@ impl Trainer {
         self.env_steps = state.env_steps;
         self.recent_returns = state.recent_returns.into_iter().collect();
         self.last_losses = state.last_losses;
+        self.reward_normalizer = state.reward_normalizer;
         Ok(RestoreReport {
             iteration: self.iteration,
             env_steps: self.env_steps,
@@ -744,9 +792,14 @@ fn collect(
     actor: &Actor,
     config: &TrainConfig,
     device: &Device,
-    from: (Vec<f64>, ObsNormalizer, ChaCha8Rng),
+    from: (
+        Vec<f64>,
+        ObsNormalizer,
+        ChaCha8Rng,
+        Option<RewardNormalizer>,
+    ),
 ) -> Result<Collected, TrainError> {
-    let (mut obs, mut normalizer, mut action_rng) = from;
+    let (mut obs, mut normalizer, mut action_rng, mut reward_normalizer) = from;
     let (n, obs_dim) = (envs.num_envs(), envs.obs_dim());
     let zeros = vec![0.0; n];
     let (mut episodes, mut truncated, mut final_obs) = (Vec::new(), Vec::new(), Vec::new());
@@ -768,11 +821,19 @@ fn collect(
             }
         }
         episodes.extend(step.episodes.iter().flatten().copied());
+        let scaled;
+        let rewards = match &mut reward_normalizer {
+            Some(n) => {
+                scaled = n.normalize(&step.rewards, &step.terminated, config.gamma);
+                &scaled
+            }
+            None => &step.rewards,
+        };
         buffer.push(
             &to_f32s(obs_t),
             &raw,
             &zeros,
-            &step.rewards,
+            rewards,
             &step.terminated,
             &step.truncated,
             &zeros,
@@ -786,6 +847,7 @@ fn collect(
         obs,
         normalizer,
         action_rng,
+        reward_normalizer,
         episodes,
         truncated,
         final_obs,
@@ -831,6 +893,9 @@ struct TrainerState {
     action_rng: RngState,
     update_rng: RngState,
     last_losses: Option<LastLosses>,
+    /// Reward normalisation's returns and statistics (`normalize_rewards`; absent without).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    reward_normalizer: Option<RewardNormalizer>,
 }
 
 impl TrainerState {

@@ -295,3 +295,86 @@ fn a_resume_may_change_the_speed_keys_and_continues_the_same_run() {
     assert_eq!(rows(&whole), rows(&parts));
     assert_eq!(checkpoint_files(&whole), checkpoint_files(&parts));
 }
+
+/// `config(algo, env)` with every experiment knob on.
+fn with_knobs(algo: &str, env: &str) -> TrainConfig {
+    let mut c = config(algo, env);
+    c.normalize_advantages = true;
+    c.normalize_rewards = true;
+    c.entropy_coef = 0.01;
+    c.anneal_lr = true;
+    c
+}
+
+#[test]
+fn runs_with_every_knob_on_are_the_same_with_or_without_overlap_and_resume_exactly() {
+    let dir = tempfile::tempdir().unwrap();
+    for (algo, env) in [("vpg", "Pendulum-v1"), ("ppo", "CartPole-v1")] {
+        let mut c = with_knobs(algo, env);
+        c.checkpoint_every = 0;
+        let mut runs = Vec::new();
+        for (env_threads, overlap) in [(1, false), (2, true)] {
+            (c.env_threads, c.overlap) = (env_threads, overlap);
+            let out = dir.path().join(format!("{algo}-{env}-{overlap}"));
+            critic::run(&c, &out, &AtomicBool::new(false), |_, _| {}).unwrap();
+            runs.push(out);
+        }
+        // Stopped after iterations 2 and 4 (with overlap on, a rollout collected ahead is put
+        // back), resumed: the reward normaliser's state and the annealed rates carry over.
+        let parts = dir.path().join(format!("{algo}-{env}-parts"));
+        for stop_at in [2, 4, 0] {
+            let stop = AtomicBool::new(false);
+            let go = |_: &Trainer, s: &IterationStats| {
+                if s.iteration == stop_at {
+                    stop.store(true, std::sync::atomic::Ordering::SeqCst);
+                }
+            };
+            if stop_at == 2 {
+                critic::run(&c, &parts, &stop, go).unwrap();
+            } else {
+                critic::resume(&c, &parts, &stop, go).unwrap();
+            }
+        }
+        let saved = std::fs::read_to_string(
+            critic::checkpoint::latest(&parts)
+                .unwrap()
+                .unwrap()
+                .join(critic::checkpoint::TRAINER_FILE),
+        )
+        .unwrap();
+        assert!(saved.contains("reward_normalizer"), "{saved}");
+        runs.push(parts);
+        let rows = |d: &Path| critic::logger::comparable_rows(&d.join("progress.csv")).unwrap();
+        for other in &runs[1..] {
+            assert_eq!(rows(&runs[0]), rows(other), "{algo} {env}: {other:?}");
+            assert_eq!(checkpoint_files(&runs[0]), checkpoint_files(other));
+        }
+        // Without the knobs the run is another one, but its first rollout is the same and
+        // its logged returns are raw in both.
+        let mut plain = config(algo, env);
+        plain.checkpoint_every = 0;
+        let out = dir.path().join(format!("{algo}-{env}-plain"));
+        critic::run(&plain, &out, &AtomicBool::new(false), |_, _| {}).unwrap();
+        let (a, b) = (rows(&runs[0]), rows(&out));
+        assert_ne!(a, b);
+        let header: Vec<&str> = a[0].split(',').collect();
+        let col = header.iter().position(|h| *h == "episode_return").unwrap();
+        let cell = |rows: &[String], i: usize| rows[i].split(',').nth(col).unwrap().to_string();
+        assert_eq!(cell(&a, 1), cell(&b, 1), "iteration 1's raw returns");
+    }
+}
+
+#[test]
+fn annealed_rates_follow_the_iteration_counter() {
+    let mut c = with_knobs("vpg", "Pendulum-v1");
+    c.policy_lr = 1e-3;
+    c.value_lr = 2e-3;
+    let mut t = trainer(&c, native(&c));
+    // 6 iterations: iteration i uses (1 - (i - 1) / 6) * lr.
+    for i in 1..=6u64 {
+        t.iteration().unwrap();
+        let frac = 1.0 - (i - 1) as f64 / 6.0;
+        assert!((t.agent().policy_lr - frac * 1e-3).abs() < 1e-15);
+        assert!((t.agent().value_lr - frac * 2e-3).abs() < 1e-15);
+    }
+}
