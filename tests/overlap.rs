@@ -378,3 +378,32 @@ fn annealed_rates_follow_the_iteration_counter() {
         assert!((t.agent().value_lr - frac * 2e-3).abs() < 1e-15);
     }
 }
+
+#[test]
+fn ppo_with_one_epoch_and_full_batch_minibatches_trains() {
+    for (env, minibatch) in [
+        ("CartPole-v1", 256),
+        ("Pendulum-v1", 256),
+        ("Pendulum-v1", 64),
+    ] {
+        let mut c = config("ppo", env);
+        if let critic::Algo::Ppo(p) = &mut c.algo {
+            (p.epochs, p.minibatch_size) = (1, minibatch);
+        }
+        assert_eq!(c.batch_size(), 256);
+        c.validate().unwrap();
+        let mut runs = Vec::new();
+        for overlap in [false, true] {
+            c.overlap = overlap;
+            let mut t = trainer(&c, native(&c));
+            let stats: Vec<IterationStats> =
+                (0..3).map(|_| untimed(&t.iteration().unwrap())).collect();
+            for s in &stats {
+                assert!(s.update.policy_loss.is_finite() && s.update.value_loss_after.is_finite());
+                assert!(s.update.clip_fraction.is_some());
+            }
+            runs.push(stats);
+        }
+        assert_eq!(runs[0], runs[1], "{env} {minibatch}");
+    }
+}

@@ -272,3 +272,58 @@ fn the_entropy_bonus_raises_a_categorical_policys_entropy() {
 fn scalar_of(t: Tensor<1>) -> f64 {
     t.into_scalar::<f32>() as f64
 }
+
+/// The critic's values on the batch's observations.
+fn critic_output(agent: &Agent) -> Vec<f32> {
+    to_f32s(agent.critic.forward(batch(&[0.0; 4]).obs))
+}
+
+#[test]
+fn a_full_batch_ppo_epoch_takes_one_actor_and_one_critic_step() {
+    // One epoch with the whole batch as its minibatch is one step of each network: at the
+    // step the ratio is exp(0) = 1, so the clipped surrogate's gradient is
+    // -mean(A * grad log pi), VPG's, and the value loss is VPG's full-batch loss. So PPO
+    // lands where VPG with one value step does; a second step of either network would not.
+    let advantages = [0.7, -1.3, 2.1, -0.4];
+    let b = batch(&advantages);
+    let full = Ppo {
+        epochs: 1,
+        minibatch_size: 4,
+        clip_epsilon: 0.2,
+    };
+    let plan = full.plan(4, &mut rand_chacha::ChaCha8Rng::seed_from_u64(1));
+    assert_eq!(plan.orders.len(), 1, "one epoch");
+    let mut ppo_agent = agent(7);
+    let ppo_stats = full
+        .update(
+            &mut ppo_agent,
+            &b,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(1),
+        )
+        .unwrap();
+    let mut vpg_agent = agent(7);
+    let vpg_stats = Vpg { value_steps: 1 }
+        .update(
+            &mut vpg_agent,
+            &b,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(1),
+        )
+        .unwrap();
+    assert_close(&actor_output(&ppo_agent), &actor_output(&vpg_agent), 1e-6);
+    assert_close(&critic_output(&ppo_agent), &critic_output(&vpg_agent), 1e-6);
+    assert!((ppo_stats.policy_grad_norm - vpg_stats.policy_grad_norm).abs() < 1e-5);
+    assert!((ppo_stats.value_grad_norm - vpg_stats.value_grad_norm).abs() < 1e-5);
+    assert_eq!(ppo_stats.value_loss_before, vpg_stats.value_loss_before);
+    assert_eq!(ppo_stats.clip_fraction, Some(0.0));
+    // Two epochs take two steps each, and land elsewhere.
+    let mut twice = agent(7);
+    Ppo { epochs: 2, ..full }
+        .update(
+            &mut twice,
+            &b,
+            &mut rand_chacha::ChaCha8Rng::seed_from_u64(1),
+        )
+        .unwrap();
+    assert!(actor_output(&twice) != actor_output(&ppo_agent));
+    assert!(critic_output(&twice) != critic_output(&ppo_agent));
+}
