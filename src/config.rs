@@ -77,7 +77,9 @@ pub struct TrainConfig {
     /// discounted return `G = G * gamma * (1 - terminated) + r`, and rewards are divided by
     /// `sqrt(var + 1e-8)` of a running variance of the `G`s (shared by the envs, updated each
     /// step); see [`crate::reward_norm`]. The logged episode returns stay raw; the state is
-    /// saved in checkpoints. Off in the paper.
+    /// saved in checkpoints. The critic then predicts scaled returns, so the value-estimation
+    /// error of evaluations (raw discounted return minus `V(s0)`) is no longer on one scale.
+    /// Off in the paper.
     pub normalize_rewards: bool,
     /// Weight of the entropy bonus: the policy loss is less `entropy_coef` times the policy's
     /// mean entropy (the Gaussian's, from its state-independent log-std; the categorical's
