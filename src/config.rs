@@ -50,10 +50,16 @@ pub struct TrainConfig {
     pub gamma: f64,
     /// GAE lambda.
     pub gae_lambda: f64,
-    /// Adam learning rate of the policy network (constant).
+    /// Adam learning rate of the policy network (constant, unless `anneal_lr`).
     pub policy_lr: f64,
-    /// Adam learning rate of the value network (constant).
+    /// Adam learning rate of the value network (constant, unless `anneal_lr`).
     pub value_lr: f64,
+    /// Decay both learning rates linearly, as CleanRL does: iteration `i` (from 1) of `n`
+    /// uses `(1 - (i - 1) / n) * lr`, the full rate at iteration 1 and `lr / n` at the last.
+    /// It depends on the iteration counter alone, so a resumed run keeps the schedule (a
+    /// resume that changes `total_steps` changes `n`, and the rates from then on). Off in the
+    /// paper.
+    pub anneal_lr: bool,
     /// Adam epsilon (PyTorch's 1e-8; Burn's default is 1e-5).
     pub adam_epsilon: f64,
     /// Global L2 norm each network's gradient is clipped to.
@@ -62,6 +68,23 @@ pub struct TrainConfig {
     pub normalize_observations: bool,
     /// Normalised observations are clipped to `[-obs_clip, obs_clip]`.
     pub obs_clip: f64,
+    /// Normalise the advantages the policy loss uses, as CleanRL does:
+    /// `(A - mean(A)) / (std(A) + 1e-8)` with the unbiased standard deviation, over each
+    /// minibatch for PPO and over the whole batch for VPG's policy step. The value targets
+    /// `R = A + V_old` are left as they are. Off in the paper.
+    pub normalize_advantages: bool,
+    /// Scale the rewards training sees as Gymnasium's `NormalizeReward`: each env keeps a
+    /// discounted return `G = G * gamma * (1 - terminated) + r`, and rewards are divided by
+    /// `sqrt(var + 1e-8)` of a running variance of the `G`s (shared by the envs, updated each
+    /// step); see [`crate::reward_norm`]. The logged episode returns stay raw; the state is
+    /// saved in checkpoints. The critic then predicts scaled returns, so the value-estimation
+    /// error of evaluations (raw discounted return minus `V(s0)`) is no longer on one scale.
+    /// Off in the paper.
+    pub normalize_rewards: bool,
+    /// Weight of the entropy bonus: the policy loss is less `entropy_coef` times the policy's
+    /// mean entropy (the Gaussian's, from its state-independent log-std; the categorical's
+    /// on discrete envs), for VPG's policy step and each PPO minibatch. 0 in the paper.
+    pub entropy_coef: f64,
     /// The algorithm and its own settings.
     pub algo: Algo,
     /// Policy network.
@@ -112,10 +135,14 @@ impl Default for TrainConfig {
             gae_lambda: 0.95,
             policy_lr: 3e-4,
             value_lr: 3e-4,
+            anneal_lr: false,
             adam_epsilon: 1e-8,
             max_grad_norm: 1.0,
             normalize_observations: true,
             obs_clip: 10.0,
+            normalize_advantages: false,
+            normalize_rewards: false,
+            entropy_coef: 0.0,
             algo: Algo::Vpg(Vpg::default()),
             actor: ActorConfig::default(),
             critic: CriticConfig::default(),
@@ -221,6 +248,16 @@ impl TrainConfig {
         self.total_steps.div_ceil(self.batch_size() as u64)
     }
 
+    /// The learning rates `(policy, value)` of iteration `iteration` (1-based): `policy_lr`
+    /// and `value_lr`, times `1 - (iteration - 1) / iterations()` with `anneal_lr`.
+    pub fn learning_rates(&self, iteration: u64) -> (f64, f64) {
+        if !self.anneal_lr {
+            return (self.policy_lr, self.value_lr);
+        }
+        let frac = 1.0 - (iteration.saturating_sub(1)) as f64 / self.iterations() as f64;
+        (frac * self.policy_lr, frac * self.value_lr)
+    }
+
     /// Checks every value, with a message that says what is allowed.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let bad = |m: String| Err(ConfigError::Invalid(m));
@@ -307,6 +344,13 @@ impl TrainConfig {
                 self.obs_clip
             ));
         }
+        if !(self.entropy_coef >= 0.0 && self.entropy_coef.is_finite()) {
+            return bad(format!(
+                "entropy_coef must be a finite number of at least 0 (got {}; the paper uses 0, \
+                 CleanRL's PPO 0 for MuJoCo and 0.01 for Atari)",
+                self.entropy_coef
+            ));
+        }
         if self.actor.hidden.contains(&0) || self.critic.hidden.contains(&0) {
             return bad("hidden layer widths must be at least 1".into());
         }
@@ -329,7 +373,27 @@ impl TrainConfig {
             .map_err(|e| ConfigError::Invalid(e.to_string()))?;
         self.algo
             .validate(self.batch_size())
-            .map_err(ConfigError::Invalid)
+            .map_err(ConfigError::Invalid)?;
+        if self.normalize_advantages {
+            let batch = self.batch_size();
+            let smallest = match &self.algo {
+                Algo::Vpg(_) => batch,
+                Algo::Ppo(p) if batch % p.minibatch_size == 0 => p.minibatch_size,
+                Algo::Ppo(p) => (batch % p.minibatch_size).min(p.minibatch_size),
+            };
+            if smallest < 2 {
+                return bad(format!(
+                    "normalize_advantages needs at least 2 advantages in every batch it \
+                     normalises, but {} has one of {smallest} (batch {batch}): change \
+                     num_envs, num_steps or algo.minibatch_size, or turn it off",
+                    match &self.algo {
+                        Algo::Vpg(_) => "the batch",
+                        Algo::Ppo(_) => "a minibatch",
+                    }
+                ));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -410,6 +474,12 @@ mod tests {
             }
         );
         assert!(c.normalize_observations);
+        assert!(!c.normalize_advantages);
+        assert_eq!(c.entropy_coef, 0.0);
+        assert!(!c.anneal_lr);
+        assert!(!c.normalize_rewards);
+        assert_eq!(c.learning_rates(1), (3e-4, 3e-4));
+        assert_eq!(c.learning_rates(400), (3e-4, 3e-4));
         c.validate().unwrap();
     }
 
@@ -522,6 +592,20 @@ mod tests {
                 },
                 "seed must be at most",
             ),
+            (
+                TrainConfig {
+                    entropy_coef: -0.01,
+                    ..Default::default()
+                },
+                "entropy_coef must be a finite number of at least 0",
+            ),
+            (
+                TrainConfig {
+                    entropy_coef: f64::NAN,
+                    ..Default::default()
+                },
+                "entropy_coef must be",
+            ),
         ];
         for (c, want) in cases {
             let err = c.validate().unwrap_err().to_string();
@@ -567,6 +651,10 @@ mod tests {
                 max_grad_norm in 1e-6f64..1e6,
                 obs_clip in 1e-3f64..1e9,
                 normalize_observations: bool,
+                normalize_advantages: bool,
+                normalize_rewards: bool,
+                anneal_lr: bool,
+                entropy_coef in 0.0f64..1.0,
                 algo in algo(),
                 hidden in proptest::collection::vec(1usize..300, 0..4),
                 log_std_init in -10.0f64..=2.0,
@@ -590,6 +678,10 @@ mod tests {
                     max_grad_norm,
                     normalize_observations,
                     obs_clip,
+                    normalize_advantages,
+                    normalize_rewards,
+                    anneal_lr,
+                    entropy_coef,
                     algo,
                     actor: ActorConfig { hidden: hidden.clone(), log_std_init },
                     critic: CriticConfig { hidden },
@@ -654,5 +746,68 @@ mod tests {
             ..Default::default()
         };
         assert!(c.validate().is_err());
+    }
+
+    #[test]
+    fn annealed_learning_rates_fall_linearly_as_cleanrls() {
+        // 4 iterations of 2048: lr * (1 - (i - 1) / 4).
+        let c = TrainConfig {
+            anneal_lr: true,
+            policy_lr: 1e-3,
+            value_lr: 2e-3,
+            total_steps: 4 * 2048,
+            ..Default::default()
+        };
+        assert_eq!(c.iterations(), 4);
+        let rates: Vec<(f64, f64)> = (1..=4).map(|i| c.learning_rates(i)).collect();
+        let want = [(1e-3, 2e-3), (7.5e-4, 1.5e-3), (5e-4, 1e-3), (2.5e-4, 5e-4)];
+        for ((p, v), (wp, wv)) in rates.iter().zip(want) {
+            assert!(
+                (p - wp).abs() < 1e-18 && (v - wv).abs() < 1e-18,
+                "{rates:?}"
+            );
+        }
+        assert_eq!(
+            c.learning_rates(1),
+            (1e-3, 2e-3),
+            "iteration 1 takes the full rate"
+        );
+    }
+
+    #[test]
+    fn advantage_normalisation_refuses_batches_of_one() {
+        let with = |algo: Algo, num_envs: usize, num_steps: usize| TrainConfig {
+            normalize_advantages: true,
+            algo,
+            num_envs,
+            num_steps,
+            ..Default::default()
+        };
+        let ppo = |minibatch_size| {
+            Algo::Ppo(Ppo {
+                minibatch_size,
+                ..Default::default()
+            })
+        };
+        for (c, ok) in [
+            (with(Algo::Vpg(Vpg::default()), 16, 128), true),
+            (with(Algo::Vpg(Vpg::default()), 1, 1), false),
+            (with(ppo(64), 16, 128), true),
+            (with(ppo(1), 16, 128), false),
+            // 2049 = 32 * 64 + 1: the last minibatch holds one transition.
+            (with(ppo(64), 1, 2049), false),
+            (with(ppo(64), 1, 2050), true),
+        ] {
+            match c.validate() {
+                Ok(()) => assert!(ok, "{:?} {}", c.algo, c.batch_size()),
+                Err(e) => {
+                    assert!(!ok, "{e}");
+                    assert!(
+                        e.to_string()
+                            .contains("normalize_advantages needs at least 2")
+                    );
+                }
+            }
+        }
     }
 }

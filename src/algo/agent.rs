@@ -2,7 +2,7 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, OptimizerRecord}
 use burn::tensor::{Device, Gradients, Tensor, TensorData};
 
 use super::clip::clip_grad_norm;
-use crate::nn::{Actor, Critic};
+use crate::nn::{Actor, Critic, PolicyOutput};
 
 /// A loss or gradient that is NaN or infinite. The update that met it stopped before the
 /// gradient reached the optimizer, so no parameter took a non-finite step.
@@ -52,6 +52,12 @@ pub struct Agent {
     pub value_lr: f64,
     /// Each network's gradients are clipped to this global L2 norm.
     pub max_grad_norm: f64,
+    /// Whether the policy loss normalises its advantages (see
+    /// [`ActorLearner::policy_advantages`]); off in [`Agent::new`].
+    pub normalize_advantages: bool,
+    /// The weight of the entropy bonus in the policy loss (see
+    /// [`ActorLearner::with_entropy_bonus`]); 0 in [`Agent::new`].
+    pub entropy_coef: f64,
 }
 
 impl Agent {
@@ -73,6 +79,8 @@ impl Agent {
             policy_lr,
             value_lr,
             max_grad_norm,
+            normalize_advantages: false,
+            entropy_coef: 0.0,
         }
     }
 
@@ -86,6 +94,8 @@ impl Agent {
                 optim: &mut self.actor_optim,
                 lr: self.policy_lr,
                 max_grad_norm: self.max_grad_norm,
+                normalize_advantages: self.normalize_advantages,
+                entropy_coef: self.entropy_coef,
             },
             CriticLearner {
                 critic: &mut self.critic,
@@ -169,9 +179,43 @@ pub struct ActorLearner<'a> {
     optim: &'a mut ModuleOptimizer,
     lr: f64,
     max_grad_norm: f64,
+    normalize_advantages: bool,
+    entropy_coef: f64,
 }
 
 impl ActorLearner<'_> {
+    /// The loss a policy step minimises: `policy_loss - entropy_coef * mean entropy of dist`
+    /// (the policy's distribution on the same observations), or `policy_loss` itself when
+    /// `entropy_coef` is 0.
+    pub fn with_entropy_bonus(&self, policy_loss: Tensor<1>, dist: &PolicyOutput) -> Tensor<1> {
+        if self.entropy_coef == 0.0 {
+            policy_loss
+        } else {
+            policy_loss - dist.mean_entropy().mul_scalar(self.entropy_coef)
+        }
+    }
+
+    /// The policy loss without the entropy bonus, as a number, given the value `loss` of
+    /// [`ActorLearner::with_entropy_bonus`] of `policy_loss` (the same when there is no bonus).
+    pub fn policy_loss_of(&self, loss: f64, policy_loss: Tensor<1>) -> f64 {
+        if self.entropy_coef == 0.0 {
+            loss
+        } else {
+            scalar(policy_loss.detach())
+        }
+    }
+
+    /// The advantages the policy loss uses for `advantages` (a minibatch's, or the whole
+    /// batch's): as they are, or normalised by [`normalize_advantages`] when the agent's
+    /// `normalize_advantages` is on.
+    pub fn policy_advantages(&self, advantages: Tensor<1>) -> Tensor<1> {
+        if self.normalize_advantages {
+            normalize_advantages(advantages)
+        } else {
+            advantages
+        }
+    }
+
     /// Clips the actor's gradients in `grads` and takes one Adam step; returns the norm before
     /// clipping. A non-finite norm is an error and the step is not taken; `during` names the
     /// place in the update for the message.
@@ -277,6 +321,31 @@ impl Batch {
             len,
         }
     }
+}
+
+/// Added to the standard deviation in [`normalize_advantages`] (CleanRL's 1e-8).
+pub const ADVANTAGE_EPSILON: f64 = 1e-8;
+
+/// CleanRL's advantage normalisation: `(A - mean(A)) / (std(A) + 1e-8)`, with the unbiased
+/// standard deviation (`n - 1` in the denominator, as torch's `Tensor.std()`), computed in
+/// `f64`. The result is on `advantages`' device, without gradient.
+///
+/// # Panics
+/// If `advantages` has fewer than 2 elements (the unbiased std is undefined; the config
+/// refuses minibatches of 1 with `normalize_advantages`).
+pub fn normalize_advantages(advantages: Tensor<1>) -> Tensor<1> {
+    let device = advantages.device();
+    let a = crate::tensor::to_f64s(advantages);
+    let n = a.len();
+    assert!(
+        n >= 2,
+        "advantage normalisation needs at least 2 advantages, got {n}"
+    );
+    let mean = a.iter().sum::<f64>() / n as f64;
+    let var = a.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    let scale = var.sqrt() + ADVANTAGE_EPSILON;
+    let out: Vec<f32> = a.iter().map(|x| ((x - mean) / scale) as f32).collect();
+    Tensor::from_data(TensorData::new(out, [n]), &device)
 }
 
 /// Reads a one-element tensor as `f64`.

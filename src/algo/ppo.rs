@@ -14,8 +14,10 @@ use crate::tensor::to_f32s;
 ///
 /// Each update: `epochs` passes over the batch in shuffled minibatches; on each minibatch one
 /// Adam step for the actor on `-mean(min(r A, clip(r, 1 - eps, 1 + eps) A))` and one for the
-/// critic on `mean((V - R)^2)`, each network's gradient clipped to a global L2 norm. No
-/// advantage normalisation, no entropy bonus.
+/// critic on `mean((V - R)^2)`, each network's gradient clipped to a global L2 norm. With
+/// `normalize_advantages` each minibatch's advantages are normalised on their own (CleanRL);
+/// the value targets never are. With `entropy_coef` each minibatch's policy loss is less that
+/// times the policy's mean entropy on the minibatch.
 ///
 /// Actor and critic share no parameters, so the gradient of the summed loss is each loss's own
 /// gradient: critic takes the actor's steps over all minibatches, then the critic's over the
@@ -129,16 +131,19 @@ impl PolicyUpdate for Ppo {
             let during = || self.during(batch.len, epoch, m);
             let obs = batch.obs.clone().select(0, idx.clone());
             let actions = batch.actions.clone().select(0, idx.clone());
-            let adv = batch.advantages.clone().select(0, idx.clone());
+            let adv = learner.policy_advantages(batch.advantages.clone().select(0, idx.clone()));
             let old = old_log_prob.clone().select(0, idx);
 
-            let log_ratio = learner.actor.forward(obs).log_prob(actions) - old;
+            let dist = learner.actor.forward(obs);
+            let log_ratio = dist.log_prob(actions) - old;
             let ratio = log_ratio.clone().exp();
             let unclipped = ratio.clone() * adv.clone();
             let clipped_obj = ratio.clone().clamp(1.0 - eps, 1.0 + eps) * adv;
             let pg_loss = unclipped.min_pair(clipped_obj).mean().neg();
-            let mut grads = pg_loss.backward();
-            let pg = finite(scalar(pg_loss), "actor", "loss", during)?;
+            let loss = learner.with_entropy_bonus(pg_loss.clone(), &dist);
+            let mut grads = loss.backward();
+            let loss = finite(scalar(loss), "actor", "loss", during)?;
+            let pg = learner.policy_loss_of(loss, pg_loss);
             p_norm += learner.step(&mut grads, during)?;
 
             policy_loss += pg;
