@@ -6,7 +6,8 @@
 # code, and one profile means one build of Burn. Then runs the env crate's tests that only exist
 # without the `gymnasium` feature (tests/gymnasium_disabled.rs: Gymnasium names give
 # "feature off", native envs still work), builds the benches, and finally checks that a critic
-# built without the feature still compiles, trains on a pure-Rust env and refuses a MuJoCo one.
+# built without the features still compiles, trains on a pure-Rust env and refuses a MuJoCo one,
+# and that one built with Gymnasium but without native MuJoCo trains Hopper through the adapter.
 #
 # The other Burn backends are built in, once, in the same target folder: `ndarray` and `wgpu`
 # are tested (wgpu on Mesa's software Vulkan driver, installed here when missing and the machine
@@ -53,5 +54,10 @@ if msg=$("$bin" --env Walker2d --total-steps 10 --out "$out/w" 2>&1); then
   exit 1
 fi
 grep -q "feature off" <<<"$msg" || { echo "unexpected error: $msg" >&2; exit 1; }
+# With Gymnasium but without the native MuJoCo envs (a venv elsewhere, or no libmujoco link at
+# build time): MuJoCo names go through the adapter.
+cargo build --release --no-default-features --features gymnasium
+msg=$("$bin" --env Hopper --total-steps 2048 --out "$out/h" 2>&1) || { echo "$msg" >&2; exit 1; }
+grep -q "env Hopper-v5: Gymnasium adapter" <<<"$msg" || { echo "unexpected: $msg" >&2; exit 1; }
 rm -rf "$out"
 echo "scripts/test.sh: all checks passed"
