@@ -340,18 +340,24 @@ impl Trainer {
         }
     }
 
+    /// What the next rollout starts from: the current observations, the observation
+    /// normaliser, the action RNG and the reward normaliser, as [`collect`] takes them.
+    fn rollout_origin(&self) -> RolloutOrigin {
+        (
+            self.obs.clone(),
+            self.normalizer.clone(),
+            self.action_rng.clone(),
+            self.reward_normalizer.clone(),
+        )
+    }
+
     fn iteration_in_pool(&mut self, may_collect_ahead: bool) -> Result<IterationStats, TrainError> {
         let start = Instant::now();
         let (collected, rollout_seconds) = match self.ahead.take() {
             Some(ahead) => (ahead.collected?, ahead.seconds),
             None => {
                 let actor = self.agent.actor.valid();
-                let from = (
-                    self.obs.clone(),
-                    self.normalizer.clone(),
-                    self.action_rng.clone(),
-                    self.reward_normalizer.clone(),
-                );
+                let from = self.rollout_origin();
                 let collected = collect(
                     &mut self.envs,
                     &mut self.buffer,
@@ -401,12 +407,7 @@ impl Trainer {
             (Some(critic_pool), true) => {
                 // The next rollout needs the updated actor only.
                 let actor = self.agent.actor.valid();
-                let from = (
-                    self.obs.clone(),
-                    self.normalizer.clone(),
-                    self.action_rng.clone(),
-                    self.reward_normalizer.clone(),
-                );
+                let from = self.rollout_origin();
                 let (_, mut critic) = self.agent.split();
                 let (envs, buffer, config, device) =
                     (&mut self.envs, &mut self.buffer, &self.config, &self.device);
@@ -785,18 +786,22 @@ pub(crate) fn resume_may_change() -> Vec<&'static str> {
 /// Fills `buffer` with `config.num_steps` steps of `envs`, acting with `actor` (on the plain
 /// device), from the observations, normaliser and action RNG in `from`; the values are left at
 /// 0 for [`Trainer::values`].
+/// What a rollout starts from: observations, observation normaliser, action RNG, reward
+/// normaliser.
+type RolloutOrigin = (
+    Vec<f64>,
+    ObsNormalizer,
+    ChaCha8Rng,
+    Option<RewardNormalizer>,
+);
+
 fn collect(
     envs: &mut VecEnv,
     buffer: &mut RolloutBuffer,
     actor: &Actor,
     config: &TrainConfig,
     device: &Device,
-    from: (
-        Vec<f64>,
-        ObsNormalizer,
-        ChaCha8Rng,
-        Option<RewardNormalizer>,
-    ),
+    from: RolloutOrigin,
 ) -> Result<Collected, TrainError> {
     let (mut obs, mut normalizer, mut action_rng, mut reward_normalizer) = from;
     let (n, obs_dim) = (envs.num_envs(), envs.obs_dim());

@@ -249,6 +249,21 @@ fn bench_prints_its_table() {
         "--no-python",
     ]);
     assert!(ok, "{stderr}");
+    // Every measured line has a positive rate.
+    let rates: Vec<f64> = stdout
+        .lines()
+        .filter(|l| {
+            l.starts_with("| raw env")
+                || l.starts_with("| rollout")
+                || l.starts_with("| update")
+                || l.starts_with("| end to end")
+        })
+        .map(|l| l.split('|').nth(2).unwrap().trim().parse().unwrap())
+        .collect();
+    assert!(
+        rates.len() >= 6 && rates.iter().all(|r| *r > 0.0),
+        "{stdout}"
+    );
     for line in [
         "| raw env: Pendulum-v1 native, 1 thread |",
         "| rollout with the policy (1 env thread) |",

@@ -139,15 +139,7 @@ fn killed_run_resumes_exactly(env: &str) {
         ),
     )
     .unwrap();
-    let critic = |args: &[&std::ffi::OsStr], fault: Option<&str>| {
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_critic"));
-        cmd.args(args).current_dir(env!("CARGO_MANIFEST_DIR"));
-        match fault {
-            Some(f) => cmd.env(critic::fault::FAULT_ENV_VAR, f),
-            None => cmd.env_remove(critic::fault::FAULT_ENV_VAR),
-        };
-        cmd.output().unwrap()
-    };
+    let critic = critic_with_fault;
     let (whole, parts) = (dir.path().join("whole"), dir.path().join("parts"));
     let out = critic(
         &[
@@ -226,7 +218,10 @@ fn native_hopper_needs_no_python() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(output.status.success(), "{stderr}");
-    assert!(!stderr.contains("gymnasium 1.2.3"), "{stderr}");
+    assert!(
+        stderr.contains("env Hopper-v5: native MuJoCo") && !stderr.contains("gymnasium 1.2.3"),
+        "{stderr}"
+    );
 }
 
 /// A run trained when `Hopper` meant Gymnasium's env (its config says `env = "Hopper"`, its
@@ -242,15 +237,7 @@ fn a_run_from_before_the_native_envs_resumes_on_gymnasium() {
          checkpoint_every = 256\neval_every = 0\n[algo]\nname = \"vpg\"\nvalue_steps = 2\n",
     )
     .unwrap();
-    let critic = |args: &[&std::ffi::OsStr], fault: Option<&str>| {
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_critic"));
-        cmd.args(args).current_dir(env!("CARGO_MANIFEST_DIR"));
-        match fault {
-            Some(f) => cmd.env(critic::fault::FAULT_ENV_VAR, f),
-            None => cmd.env_remove(critic::fault::FAULT_ENV_VAR),
-        };
-        cmd.output().unwrap()
-    };
+    let critic = critic_with_fault;
     let (whole, old) = (dir.path().join("whole"), dir.path().join("old"));
     let args = |out: &std::path::Path| {
         vec![
@@ -292,6 +279,18 @@ fn a_run_from_before_the_native_envs_resumes_on_gymnasium() {
     assert_eq!(rows(&whole), rows(&old));
     let config = std::fs::read_to_string(old.join("config.toml")).unwrap();
     assert!(config.contains("env = \"gym:Hopper\""), "{config}");
+}
+
+/// Runs the binary from the source tree with `args`, killed at the `CRITIC_FAULT` point
+/// `fault` if one is given.
+fn critic_with_fault(args: &[&std::ffi::OsStr], fault: Option<&str>) -> std::process::Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_critic"));
+    cmd.args(args).current_dir(env!("CARGO_MANIFEST_DIR"));
+    match fault {
+        Some(f) => cmd.env(critic::fault::FAULT_ENV_VAR, f),
+        None => cmd.env_remove(critic::fault::FAULT_ENV_VAR),
+    };
+    cmd.output().unwrap()
 }
 
 /// The arguments as `&OsStr`s.

@@ -159,6 +159,25 @@ impl Agent {
     }
 }
 
+/// One step of `network` (named `name` in errors): gradients from `grads`, clipped to global
+/// norm `max_norm`, then Adam at `lr`; returns the norm before clipping, or an error (and no
+/// step) when it is not finite.
+fn clipped_adam_step<M: burn::module::Module>(
+    network: &mut M,
+    optim: &mut ModuleOptimizer,
+    lr: f64,
+    max_norm: f64,
+    grads: &mut Gradients,
+    name: &'static str,
+    during: impl FnOnce() -> String,
+) -> Result<f64, NonFinite> {
+    let mut params = GradientsParams::from_module(grads, &*network);
+    let norm = clip_grad_norm(&*network, &mut params, max_norm);
+    finite(norm, name, "gradient norm", during)?;
+    *network = optim.step(lr, network.clone(), params);
+    Ok(norm)
+}
+
 fn value_loss(critic: &Critic, obs: Tensor<2>, returns: Tensor<1>) -> Tensor<1> {
     (critic.forward(obs) - returns).powi_scalar(2).mean()
 }
@@ -224,11 +243,8 @@ impl ActorLearner<'_> {
         grads: &mut Gradients,
         during: impl FnOnce() -> String,
     ) -> Result<f64, NonFinite> {
-        let mut params = GradientsParams::from_module(grads, &*self.actor);
-        let norm = clip_grad_norm(&*self.actor, &mut params, self.max_grad_norm);
-        finite(norm, "actor", "gradient norm", during)?;
-        *self.actor = self.optim.step(self.lr, self.actor.clone(), params);
-        Ok(norm)
+        let (lr, max_norm) = (self.lr, self.max_grad_norm);
+        clipped_adam_step(self.actor, self.optim, lr, max_norm, grads, "actor", during)
     }
 }
 
@@ -264,11 +280,16 @@ impl CriticLearner<'_> {
         grads: &mut Gradients,
         during: impl FnOnce() -> String,
     ) -> Result<f64, NonFinite> {
-        let mut params = GradientsParams::from_module(grads, &*self.critic);
-        let norm = clip_grad_norm(&*self.critic, &mut params, self.max_grad_norm);
-        finite(norm, "critic", "gradient norm", during)?;
-        *self.critic = self.optim.step(self.lr, self.critic.clone(), params);
-        Ok(norm)
+        let (lr, max_norm) = (self.lr, self.max_grad_norm);
+        clipped_adam_step(
+            self.critic,
+            self.optim,
+            lr,
+            max_norm,
+            grads,
+            "critic",
+            during,
+        )
     }
 }
 

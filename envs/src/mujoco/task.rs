@@ -247,12 +247,23 @@ impl Task {
                     ]),
                 }
             }
-            Task::Ant => {
-                let forward = x_velocity * 1.0;
-                let survive = if healthy { 1.0 } else { 0.0 };
-                let ctrl_cost = 0.5 * sum_of_squares(action.iter().copied());
-                let contact_cost = 5e-4
-                    * sum_of_squares(data.cfrc_ext().iter().flatten().map(|f| f.clamp(-1.0, 1.0)));
+            Task::Ant | Task::Humanoid => {
+                let cfrc_ext = data.cfrc_ext().iter().flatten();
+                let (forward, survive, ctrl_cost, contact_cost) = if self == Task::Ant {
+                    (
+                        x_velocity * 1.0,
+                        if healthy { 1.0 } else { 0.0 },
+                        0.5 * sum_of_squares(action.iter().copied()),
+                        5e-4 * sum_of_squares(cfrc_ext.map(|f| f.clamp(-1.0, 1.0))),
+                    )
+                } else {
+                    (
+                        1.25 * x_velocity,
+                        if healthy { 5.0 } else { 0.0 },
+                        0.1 * sum_of_squares(data.ctrl().iter().copied()),
+                        (5e-7 * sum_of_squares(cfrc_ext.copied())).clamp(f64::NEG_INFINITY, 10.0),
+                    )
+                };
                 Outcome {
                     reward: (forward + survive) - (ctrl_cost + contact_cost),
                     terminated: !healthy,
@@ -266,29 +277,6 @@ impl Task {
                         ("reward_ctrl", -ctrl_cost),
                         ("reward_contact", -contact_cost),
                         ("reward_survive", survive),
-                    ]),
-                }
-            }
-            Task::Humanoid => {
-                let forward = 1.25 * x_velocity;
-                let survive = if healthy { 5.0 } else { 0.0 };
-                let ctrl_cost = 0.1 * sum_of_squares(data.ctrl().iter().copied());
-                let contact_cost = (5e-7
-                    * sum_of_squares(data.cfrc_ext().iter().flatten().copied()))
-                .clamp(f64::NEG_INFINITY, 10.0);
-                Outcome {
-                    reward: (forward + survive) - (ctrl_cost + contact_cost),
-                    terminated: !healthy,
-                    info: info(&[
-                        ("x_position", qpos[0]),
-                        ("y_position", qpos[1]),
-                        ("distance_from_origin", norm2(qpos[0], qpos[1])),
-                        ("x_velocity", x_velocity),
-                        ("y_velocity", y_velocity),
-                        ("reward_survive", survive),
-                        ("reward_forward", forward),
-                        ("reward_ctrl", -ctrl_cost),
-                        ("reward_contact", -contact_cost),
                     ]),
                 }
             }
