@@ -1,107 +1,56 @@
 #!/usr/bin/env bash
-# Repeats the paper's comparison: VPG-50 and PPO on Gymnasium's MuJoCo tasks, several seeds,
-# with the presets of configs/ (the paper's table and learning rates), then prints a summary.
+# The committed results of docs/results/: the paper's experiments at 1M env steps, 3 seeds, on the
+# native MuJoCo envs, as two sweeps that run side by side (one core each), then their figures and
+# summary.md.
 #
-#   bash scripts/reproduce.sh                          # Hopper Walker2d HalfCheetah, seeds 1-3
-#   ENVS="Hopper" SEEDS="1 2" STEPS=1000000 bash scripts/reproduce.sh
+#   bash scripts/reproduce.sh                 # about 50 minutes on 2 cores
+#   SEEDS=1-5 STEPS=5000000 OUT=sweeps/5m bash scripts/reproduce.sh
 #
-# ENVS, ALGOS, SEEDS choose the runs; STEPS overrides each preset's total_steps (the paper: 5M for
-# Hopper and Walker2d, 10M for HalfCheetah); OUT is the folder the runs go to (default runs/repro),
-# one run folder per run, OUT/ALGO-ENV-seedSEED.
+# - sweeps/paper-hopper:  Hopper-v5, VPG-K for K in 1, 10, 50, 100, and PPO (the value-steps figure);
+# - sweeps/paper-walker-cheetah: Walker2d-v5 and HalfCheetah-v5, VPG-50 and PPO.
+# The figures and summary.md go to $RESULTS (default docs/results), with each sweep's wall time
+# in $RESULTS/commands.md.
 #
-# The script can be stopped and run again at any time. A run whose status.json says "finished"
-# is skipped (or, with a STEPS larger than the run's total_steps, extended with
-# `critic --resume DIR --total-steps STEPS`); a run folder that exists but is not finished
-# (stopped, failed, or killed) is continued with `critic --resume DIR`, exactly where its latest
-# checkpoint left it; a missing one is started. Ctrl-C (or SIGTERM) stops the current run after
-# a checkpoint (critic exits 130) and then stops the script. A run that fails is reported and the
-# script goes on with the next; it exits 1 at the end if any failed.
-#
-# The summary is the mean return of the last 10 logged training iterations of each finished run;
-# runs that are not finished are shown as "unfinished", never summarised.
+# Stop it at any time (Ctrl-C: every run checkpoints) and run it again: `critic sweep` skips the
+# finished runs and resumes the others.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-ENVS=${ENVS:-"Hopper Walker2d HalfCheetah"}
-ALGOS=${ALGOS:-"vpg ppo"}
-SEEDS=${SEEDS:-"1 2 3"}
-OUT=${OUT:-runs/repro}
+SEEDS=${SEEDS:-1-3}
+STEPS=${STEPS:-1000000}
+OUT=${OUT:-sweeps}
+RESULTS=${RESULTS:-docs/results}
+# CRITIC_BIN: a critic binary already built (else this builds one).
+if [ -z "${CRITIC_BIN:-}" ]; then cargo build --release; fi
+bin=${CRITIC_BIN:-"${CARGO_TARGET_DIR:-target}/release/critic"}
 
-# `FIELD` of DIR/status.json ("" when there is none or it cannot be read).
-status_field() {
-  python3 -c 'import json, sys
-try:
-    print(json.load(open(sys.argv[1]))[sys.argv[2]])
-except Exception:
-    pass' "$1/status.json" "$2"
+hopper=(sweep --envs Hopper --algos vpg:1,vpg:10,vpg:50,vpg:100,ppo --seeds "$SEEDS"
+        --total-steps "$STEPS" --jobs 1 --no-plot --out "$OUT/paper-hopper")
+others=(sweep --envs Walker2d,HalfCheetah --algos vpg:50,ppo --seeds "$SEEDS"
+        --total-steps "$STEPS" --jobs 1 --no-plot --out "$OUT/paper-walker-cheetah")
+
+timed() { # NAME ARGS...: runs critic ARGS, writing its wall time to $OUT/NAME.seconds
+  local name=$1 start=$SECONDS; shift
+  "$bin" "$@"
+  echo $((SECONDS - start)) >"$OUT/$name.seconds"
 }
+mkdir -p "$OUT" "$RESULTS"
+trap 'kill -INT $(jobs -p) 2>/dev/null; wait' INT TERM
+timed hopper "${hopper[@]}" &
+timed walker-cheetah "${others[@]}" &
+wait %1 && wait %2
 
-# Whether DIR was written by a critic older than status.json (rows but no status): such a
-# folder cannot be resumed (--resume would start it again from scratch), so it is left alone.
-is_legacy() {
-  [ ! -e "$1/status.json" ] && [ -f "$1/progress.csv" ] && [ "$(wc -l <"$1/progress.csv")" -gt 1 ]
-}
-
-bash scripts/setup-python.sh
-cargo build --release
-failed=()
-for env in $ENVS; do
-  for algo in $ALGOS; do
-    for seed in $SEEDS; do
-      dir="$OUT/$algo-$env-seed$seed"
-      steps=()
-      [ -n "${STEPS:-}" ] && steps=(--total-steps "$STEPS")
-      state=""
-      [ -d "$dir" ] && state=$(status_field "$dir" state)
-      if [ "$state" = finished ]; then
-        total=$(status_field "$dir" total_steps)
-        if [ -z "${STEPS:-}" ] || [ "$STEPS" -le "${total:-0}" ]; then
-          echo "skip $dir (finished)"
-          continue
-        fi
-        echo "extend $dir (finished at total_steps = $total) to $STEPS steps"
-        cmd=(./target/release/critic --resume "$dir" "${steps[@]}")
-      elif [ -d "$dir" ] && is_legacy "$dir"; then
-        echo "skip $dir (written by an older critic, without status.json; move it away to rerun)"
-        continue
-      elif [ -f "$dir/config.toml" ]; then
-        echo "resume $dir (${state:-no status})"
-        cmd=(./target/release/critic --resume "$dir" "${steps[@]}")
-      else
-        cmd=(./target/release/critic --algo "$algo" --env "$env" --seed "$seed" "${steps[@]}" --out "$dir")
-      fi
-      rc=0
-      "${cmd[@]}" || rc=$?
-      if [ "$rc" -eq 130 ]; then
-        echo "reproduce.sh: stopped by a signal; $dir holds a checkpoint. Run the script again to resume." >&2
-        exit 130
-      elif [ "$rc" -ne 0 ]; then
-        echo "reproduce.sh: $dir failed (exit $rc; see its status.json); going on with the next run" >&2
-        failed+=("$dir")
-      fi
-    done
-  done
-done
-
-printf '\n%-12s %-4s %s\n' env algo "final return per seed (mean of the last 10 iterations' episodes)"
-for env in $ENVS; do
-  for algo in $ALGOS; do
-    line=""
-    for seed in $SEEDS; do
-      dir="$OUT/$algo-$env-seed$seed"
-      if [ ! -d "$dir" ]; then
-        r="-"
-      elif [ "$(status_field "$dir" state)" != finished ]; then
-        r="unfinished"
-      else
-        r=$(awk -F, 'NR>1 && $4!="" {v[n++]=$4} END {s=0; k=0; for(i=n-10;i<n;i++) if(i>=0){s+=v[i];k++}; if(k) printf "%.1f", s/k; else print "-"}' "$dir/progress.csv")
-      fi
-      line="$line $r"
-    done
-    printf '%-12s %-4s%s\n' "$env" "$algo" "$line"
-  done
-done
-
-if [ ${#failed[@]} -gt 0 ]; then
-  echo "reproduce.sh: ${#failed[@]} run(s) failed: ${failed[*]}" >&2
-  exit 1
-fi
+"$bin" plot "$OUT/paper-hopper" "$OUT/paper-walker-cheetah" --out "$RESULTS"
+{
+  echo "# How these results were made"
+  echo
+  echo "critic $(git rev-parse --short HEAD 2>/dev/null || echo '(no git)'), $(date -u +%Y-%m-%d), $(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs))."
+  echo
+  echo "| command | wall time |"
+  echo "|---|---|"
+  echo "| \`critic ${hopper[*]}\` | $(cat "$OUT/hopper.seconds") s |"
+  echo "| \`critic ${others[*]}\` | $(cat "$OUT/walker-cheetah.seconds") s |"
+  echo "| \`critic plot $OUT/paper-hopper $OUT/paper-walker-cheetah --out $RESULTS\` | |"
+  echo
+  echo "The two sweeps ran at the same time, one run each at a time, one compute thread per run."
+} >"$RESULTS/commands.md"
+echo "results in $RESULTS (summary.md, figures, commands.md)"

@@ -47,8 +47,10 @@ pub mod nn;
 pub mod plot;
 pub mod policy;
 pub mod presets;
+pub mod results;
 pub mod reward_norm;
 pub mod run;
+pub mod sweep;
 pub mod tensor;
 pub mod trainer;
 

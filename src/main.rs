@@ -19,7 +19,9 @@ mod cli;
 /// Without --config, the preset for the algorithm and env is used (configs/ALGO/ENV.toml),
 /// else the paper's defaults. Flags override the config.
 ///
-/// `critic bench --help`: measure env, rollout, update and end-to-end speed.
+/// Subcommands: `critic sweep --help` (a grid of runs over envs, algorithms, config values
+/// and seeds), `critic plot --help` (the paper's figures and table from sweeps or runs),
+/// `critic bench --help` (env, rollout, update and end-to-end speed).
 #[derive(Parser, Debug)]
 #[command(name = "critic", version, about)]
 struct Cli {
@@ -174,8 +176,11 @@ fn resolve(cli: &Cli) -> Result<TrainConfig> {
 
 fn main() -> Result<()> {
     critic::alloc::keep_large_allocations_in_heap();
-    if std::env::args().nth(1).as_deref() == Some("bench") {
-        return cli::bench::main(std::env::args().skip(2));
+    match std::env::args().nth(1).as_deref() {
+        Some("bench") => return cli::bench::main(std::env::args().skip(2)),
+        Some("sweep") => return cli::sweep::main(std::env::args().skip(2)),
+        Some("plot") => return cli::plot::main(std::env::args().skip(2)),
+        _ => {}
     }
     let cli = Cli::parse();
     if cli.list_envs {
@@ -318,7 +323,7 @@ fn print_summary(summary: &critic::RunSummary, recent_return: &str) {
 
 /// Starts Python when `env` is not a native env. A native env needs no Python, so a
 /// `--python-venv` given with one is not checked.
-fn start_python_if_needed(env: &str, venv: Option<&std::path::Path>) -> Result<()> {
+pub(crate) fn start_python_if_needed(env: &str, venv: Option<&std::path::Path>) -> Result<()> {
     if critic::envs::is_native(env) {
         return Ok(());
     }

@@ -1,184 +1,379 @@
-//! Learning-curve plots as standalone SVG files (no plotting dependency).
+//! Figures of line plots, drawn with `plotters` into SVG text or PNG files.
+//!
+//! A [`Figure`] is a grid of [`Panel`]s; each panel holds [`Curve`]s, each a line with an
+//! optional shaded band (mean +- std over seeds, say). A curve's colour follows its label, so
+//! one setting has one colour in every panel of a figure.
+//!
+//! Text is drawn with DejaVu Sans, compiled into the binary (`assets/fonts`), so a PNG needs no
+//! font on the machine that draws it; SVG files name the family `sans-serif` and leave the
+//! font to the viewer.
 
-/// One line of a plot.
-pub struct Series<'a> {
-    /// Legend label.
-    pub label: &'a str,
-    /// CSS colour.
-    pub color: &'a str,
+use std::path::Path;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::error::TrainError;
+
+/// One line of a panel.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Curve {
+    /// Legend label; curves with the same label share a colour.
+    pub label: String,
     /// `(x, y)` points in order of x.
-    pub points: &'a [(f64, f64)],
+    pub points: Vec<(f64, f64)>,
+    /// `(x, low, high)` of a shaded band around the line, in order of x; empty for none.
+    pub band: Vec<(f64, f64, f64)>,
 }
 
-const W: f64 = 720.0;
-const H: f64 = 420.0;
-const LEFT: f64 = 80.0;
-const RIGHT: f64 = 20.0;
-const TOP: f64 = 40.0;
-const BOTTOM: f64 = 50.0;
+/// One plot of a figure.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Panel {
+    /// Caption above the plot.
+    pub title: String,
+    /// Label of the x axis.
+    pub x_label: String,
+    /// Label of the y axis.
+    pub y_label: String,
+    /// The lines; a panel without any shows its empty frame.
+    pub curves: Vec<Curve>,
+    /// Draw x on a log10 scale (points at x <= 0 are left out).
+    pub log_x: bool,
+    /// Draw y on a log10 scale (points at y <= 0 are left out).
+    pub log_y: bool,
+}
 
-/// "Nice" tick values covering `[lo, hi]`.
-fn ticks(lo: f64, hi: f64) -> Vec<f64> {
-    let span = (hi - lo).max(1e-12);
-    let raw = span / 5.0;
-    let mag = 10f64.powf(raw.log10().floor());
-    let step = [1.0, 2.0, 2.5, 5.0, 10.0]
-        .iter()
-        .map(|m| m * mag)
-        .find(|s| span / s <= 6.0)
-        .unwrap_or(10.0 * mag);
-    let mut t = (lo / step).ceil() * step;
-    let mut out = Vec::new();
-    while t <= hi + step * 1e-9 {
-        out.push(if t.abs() < step * 1e-9 { 0.0 } else { t });
-        t += step;
+/// A grid of panels under one title.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Figure {
+    /// Title above the grid.
+    pub title: String,
+    /// Panels per row.
+    pub columns: usize,
+    /// The panels, row by row.
+    pub panels: Vec<Panel>,
+}
+
+/// Pixel size of one panel.
+const PANEL_SIZE: (u32, u32) = (520, 380);
+/// Height of the figure's title.
+const TITLE_HEIGHT: u32 = 44;
+/// Matplotlib's "tab10" colours.
+const PALETTE: [RGBColor; 10] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(23, 190, 207),
+];
+
+static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // The bytes are a valid TrueType font (the file is part of the crate).
+        if plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_err() {
+            panic!("assets/fonts/DejaVuSans.ttf is not a font");
+        }
+    });
+}
+
+impl Figure {
+    /// Rows of panels.
+    fn rows(&self) -> usize {
+        self.panels.len().div_ceil(self.columns.max(1)).max(1)
     }
-    out
-}
 
-fn label(v: f64) -> String {
-    if v.abs() >= 1e6 {
-        format!("{}M", v / 1e6)
-    } else if v.abs() >= 1e4 {
-        format!("{}k", v / 1e3)
-    } else {
-        format!("{}", (v * 1000.0).round() / 1000.0)
-    }
-}
-
-/// An SVG line plot of `series` with a title and axis labels. Series without points are left
-/// out; with no points at all the plot shows only its frame.
-pub fn line_plot_svg(title: &str, x_label: &str, y_label: &str, series: &[Series<'_>]) -> String {
-    let all: Vec<(f64, f64)> = series
-        .iter()
-        .flat_map(|s| s.points.iter().copied())
-        .filter(|(x, y)| x.is_finite() && y.is_finite())
-        .collect();
-    let (mut x0, mut x1, mut y0, mut y1) = all.iter().fold(
+    /// Pixel size of the whole figure.
+    pub fn size(&self) -> (u32, u32) {
+        let cols = self.columns.clamp(1, self.panels.len().max(1)) as u32;
         (
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ),
-        |(a, b, c, d), (x, y)| (a.min(*x), b.max(*x), c.min(*y), d.max(*y)),
-    );
-    if all.is_empty() {
-        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+            PANEL_SIZE.0 * cols,
+            PANEL_SIZE.1 * self.rows() as u32 + TITLE_HEIGHT,
+        )
     }
+
+    /// The figure as an SVG document.
+    pub fn to_svg(&self) -> Result<String, TrainError> {
+        register_font();
+        let mut text = String::new();
+        {
+            let root = SVGBackend::with_string(&mut text, self.size()).into_drawing_area();
+            self.draw(&root)?;
+        }
+        Ok(text)
+    }
+
+    /// Writes the figure as a PNG file (through a temporary file, renamed into place).
+    pub fn write_png(&self, path: &Path) -> Result<(), TrainError> {
+        register_font();
+        let tmp = path.with_extension("tmp.png");
+        {
+            let root = BitMapBackend::new(&tmp, self.size()).into_drawing_area();
+            self.draw(&root)?;
+        }
+        std::fs::rename(&tmp, path)
+            .map_err(|e| TrainError::Io(format!("cannot write {}: {e}", path.display())))
+    }
+
+    /// Writes `DIR/NAME.svg` and `DIR/NAME.png`.
+    pub fn write(&self, dir: &Path, name: &str) -> Result<(), TrainError> {
+        crate::checkpoint::write_durably(
+            &dir.join(format!("{name}.svg")),
+            self.to_svg()?.as_bytes(),
+        )?;
+        self.write_png(&dir.join(format!("{name}.png")))
+    }
+
+    /// Every label in the figure, in order of first appearance: the colour index of each.
+    fn labels(&self) -> Vec<&str> {
+        let mut labels: Vec<&str> = Vec::new();
+        for curve in self.panels.iter().flat_map(|p| &p.curves) {
+            if !labels.contains(&curve.label.as_str()) {
+                labels.push(&curve.label);
+            }
+        }
+        labels
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), TrainError> {
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| {
+            TrainError::Io(format!("cannot draw the figure `{}`: {e}", self.title))
+        };
+        root.fill(&WHITE).map_err(err)?;
+        let (title, body) = root.split_vertically(TITLE_HEIGHT);
+        title
+            .draw(&Text::new(
+                self.title.clone(),
+                (12, 12),
+                ("sans-serif", 20).into_font(),
+            ))
+            .map_err(err)?;
+        let cols = self.columns.clamp(1, self.panels.len().max(1));
+        let areas = body.split_evenly((self.rows(), cols));
+        let labels = self.labels();
+        for (area, panel) in areas.iter().zip(&self.panels) {
+            draw_panel(area, panel, &labels).map_err(err)?;
+        }
+        root.present().map_err(err)
+    }
+}
+
+/// `v` transformed for an axis: `log10(v)` on a log axis (`None` when `v <= 0`).
+fn axis(v: f64, log: bool) -> Option<f64> {
+    match log {
+        true if v > 0.0 => Some(v.log10()),
+        true => None,
+        false => v.is_finite().then_some(v),
+    }
+}
+
+/// A tick label: `12k`, `1.5M`, `0.25`; on a log axis the value `10^t` of tick `t`.
+fn tick_label(t: f64, log: bool) -> String {
+    let v = if log { 10f64.powf(t) } else { t };
+    let a = v.abs();
+    let short = |x: f64| {
+        let s = format!("{:.2}", x);
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    };
+    if a >= 1e6 {
+        format!("{}M", short(v / 1e6))
+    } else if a >= 1e4 {
+        format!("{}k", short(v / 1e3))
+    } else if a >= 100.0 || log && a >= 1.0 {
+        format!("{:.0}", v)
+    } else if a >= 0.01 || a == 0.0 {
+        short(v)
+    } else {
+        format!("{v:.1e}")
+    }
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    labels: &[&str],
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let point = |x: f64, y: f64| Some((axis(x, panel.log_x)?, axis(y, panel.log_y)?));
+    let lines: Vec<Vec<(f64, f64)>> = panel
+        .curves
+        .iter()
+        .map(|c| c.points.iter().filter_map(|&(x, y)| point(x, y)).collect())
+        .collect();
+    let bands: Vec<Vec<(f64, f64, f64)>> = panel
+        .curves
+        .iter()
+        .map(|c| {
+            c.band
+                .iter()
+                .filter_map(|&(x, lo, hi)| {
+                    let (x, hi) = point(x, hi)?;
+                    // On a log axis a band reaching down to 0 or below is left out there.
+                    let lo = axis(lo, panel.log_y).unwrap_or(hi);
+                    Some((x, lo, hi))
+                })
+                .collect()
+        })
+        .collect();
+    let xs = lines.iter().flatten().map(|p| p.0);
+    let ys = lines
+        .iter()
+        .flatten()
+        .map(|p| p.1)
+        .chain(bands.iter().flatten().flat_map(|b| [b.1, b.2]));
+    let (mut x0, mut x1) = min_max(xs).unwrap_or((0.0, 1.0));
+    let (mut y0, mut y1) = min_max(ys).unwrap_or((0.0, 1.0));
     if x1 - x0 < 1e-12 {
-        x1 = x0 + 1.0;
+        (x0, x1) = (x0 - 0.5, x1 + 0.5);
     }
     if y1 - y0 < 1e-12 {
-        (y0, y1) = (y0 - 1.0, y1 + 1.0);
+        (y0, y1) = (y0 - 0.5, y1 + 0.5);
     }
     let pad = (y1 - y0) * 0.05;
-    let (y0, y1) = (y0 - pad, y1 + pad);
-    let px = |x: f64| LEFT + (x - x0) / (x1 - x0) * (W - LEFT - RIGHT);
-    let py = |y: f64| TOP + (y1 - y) / (y1 - y0) * (H - TOP - BOTTOM);
-    let mut s = format!(
-        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{W}\" height=\"{H}\" font-family=\"sans-serif\" font-size=\"12\">\n\
-         <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
-         <text x=\"{}\" y=\"22\" text-anchor=\"middle\" font-size=\"15\">{}</text>\n",
-        W / 2.0,
-        escape(title)
-    );
-    for t in ticks(x0, x1) {
-        let x = px(t);
-        s += &format!(
-            "<line x1=\"{x:.1}\" y1=\"{TOP}\" x2=\"{x:.1}\" y2=\"{:.1}\" stroke=\"#eee\"/><text x=\"{x:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>\n",
-            H - BOTTOM,
-            H - BOTTOM + 16.0,
-            label(t)
-        );
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, ("sans-serif", 16))
+        .margin(12)
+        .x_label_area_size(42)
+        .y_label_area_size(62)
+        .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))?;
+    // A log axis spanning a decade or more labels the powers of ten only.
+    let powers = |log: bool, span: f64| log && span >= 1.0;
+    let (x_powers, y_powers) = (powers(panel.log_x, x1 - x0), powers(panel.log_y, y1 - y0));
+    let fmt = |v: f64, log: bool, powers_only: bool| {
+        if powers_only && (v - v.round()).abs() > 1e-6 {
+            String::new()
+        } else {
+            tick_label(v, log)
+        }
+    };
+    let x_fmt = |v: &f64| fmt(*v, panel.log_x, x_powers);
+    let y_fmt = |v: &f64| fmt(*v, panel.log_y, y_powers);
+    chart
+        .configure_mesh()
+        .x_desc(panel.x_label.as_str())
+        .y_desc(panel.y_label.as_str())
+        .x_labels(if x_powers { 20 } else { 6 })
+        .y_labels(if y_powers { 20 } else { 6 })
+        .x_label_formatter(&x_fmt)
+        .y_label_formatter(&y_fmt)
+        .light_line_style(RGBColor(238, 238, 238))
+        .bold_line_style(RGBColor(220, 220, 220))
+        .label_style(("sans-serif", 12))
+        .axis_desc_style(("sans-serif", 13))
+        .draw()?;
+    let mut labelled = false;
+    for ((curve, line), band) in panel.curves.iter().zip(&lines).zip(&bands) {
+        let i = labels.iter().position(|l| *l == curve.label).unwrap_or(0);
+        let color = PALETTE[i % PALETTE.len()];
+        if band.len() >= 2 {
+            let outline: Vec<(f64, f64)> = band
+                .iter()
+                .map(|b| (b.0, b.2))
+                .chain(band.iter().rev().map(|b| (b.0, b.1)))
+                .collect();
+            chart.draw_series(std::iter::once(Polygon::new(
+                outline,
+                color.mix(0.18).filled(),
+            )))?;
+        }
+        let series =
+            chart.draw_series(LineSeries::new(line.iter().copied(), color.stroke_width(2)))?;
+        if !curve.label.is_empty() {
+            labelled = true;
+            series.label(curve.label.as_str()).legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+            });
+        }
     }
-    for t in ticks(y0, y1) {
-        let y = py(t);
-        s += &format!(
-            "<line x1=\"{LEFT}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"#eee\"/><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n",
-            W - RIGHT,
-            LEFT - 6.0,
-            y + 4.0,
-            label(t)
-        );
+    if labelled {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(RGBColor(200, 200, 200))
+            .label_font(("sans-serif", 12))
+            .draw()?;
     }
-    s += &format!(
-        "<rect x=\"{LEFT}\" y=\"{TOP}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"none\" stroke=\"#333\"/>\n\
-         <text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"middle\">{}</text>\n\
-         <text x=\"18\" y=\"{:.1}\" text-anchor=\"middle\" transform=\"rotate(-90 18 {:.1})\">{}</text>\n",
-        W - LEFT - RIGHT,
-        H - TOP - BOTTOM,
-        (LEFT + W - RIGHT) / 2.0,
-        H - 10.0,
-        escape(x_label),
-        (TOP + H - BOTTOM) / 2.0,
-        (TOP + H - BOTTOM) / 2.0,
-        escape(y_label)
-    );
-    for (k, series) in series.iter().filter(|s| !s.points.is_empty()).enumerate() {
-        let path: Vec<String> = series
-            .points
-            .iter()
-            .filter(|(x, y)| x.is_finite() && y.is_finite())
-            .map(|(x, y)| format!("{:.1},{:.1}", px(*x), py(*y)))
-            .collect();
-        s += &format!(
-            "<polyline fill=\"none\" stroke=\"{}\" stroke-width=\"1.8\" points=\"{}\"/>\n",
-            series.color,
-            path.join(" ")
-        );
-        let ly = TOP + 16.0 + 16.0 * k as f64;
-        s += &format!(
-            "<line x1=\"{:.1}\" y1=\"{ly:.1}\" x2=\"{:.1}\" y2=\"{ly:.1}\" stroke=\"{}\" stroke-width=\"3\"/><text x=\"{:.1}\" y=\"{:.1}\">{}</text>\n",
-            LEFT + 10.0,
-            LEFT + 30.0,
-            series.color,
-            LEFT + 36.0,
-            ly + 4.0,
-            escape(series.label)
-        );
-    }
-    s + "</svg>\n"
+    Ok(())
 }
 
-fn escape(t: &str) -> String {
-    t.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
+fn min_max(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    values
+        .filter(|v| v.is_finite())
+        .fold(None, |acc, v| match acc {
+            None => Some((v, v)),
+            Some((lo, hi)) => Some((lo.min(v), hi.max(v))),
+        })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[test]
-    fn ticks_cover_the_range_with_round_numbers() {
-        assert_eq!(ticks(0.0, 100.0), vec![0.0, 20.0, 40.0, 60.0, 80.0, 100.0]);
-        let t = ticks(-1234.0, -150.0);
-        assert!(t.first().unwrap() >= &-1234.0 && t.last().unwrap() <= &-150.0 && t.len() >= 3);
+    fn figure() -> Figure {
+        let curve = |label: &str, k: f64| Curve {
+            label: label.into(),
+            points: (0..10).map(|i| (i as f64 * 1e5, k * i as f64)).collect(),
+            band: (0..10)
+                .map(|i| (i as f64 * 1e5, k * i as f64 - 1.0, k * i as f64 + 1.0))
+                .collect(),
+        };
+        Figure {
+            title: "returns".into(),
+            columns: 2,
+            panels: vec![
+                Panel {
+                    title: "Hopper-v5".into(),
+                    x_label: "env steps".into(),
+                    y_label: "return".into(),
+                    curves: vec![curve("VPG-50", 2.0), curve("PPO", 3.0)],
+                    ..Panel::default()
+                },
+                Panel {
+                    title: "empty".into(),
+                    log_y: true,
+                    ..Panel::default()
+                },
+            ],
+        }
     }
 
     #[test]
-    fn a_plot_has_one_polyline_per_series_with_points() {
-        let a = [(0.0, 1.0), (1.0, 2.0)];
-        let svg = line_plot_svg(
-            "t <1>",
-            "x",
-            "y",
-            &[
-                Series {
-                    label: "a",
-                    color: "red",
-                    points: &a,
-                },
-                Series {
-                    label: "b",
-                    color: "blue",
-                    points: &[],
-                },
-            ],
-        );
-        assert_eq!(svg.matches("<polyline").count(), 1);
-        assert!(svg.contains("t &lt;1&gt;") && svg.ends_with("</svg>\n"));
+    fn svg_has_the_titles_and_one_path_per_line() {
+        let svg = figure().to_svg().unwrap();
+        assert!(svg.starts_with("<svg"), "{}", &svg[..80]);
+        for text in ["returns", "Hopper-v5", "VPG-50", "PPO", "env steps"] {
+            assert!(svg.contains(text), "no `{text}` in the SVG");
+        }
+        assert_eq!(figure().size(), (1040, 424));
+    }
+
+    #[test]
+    fn png_is_written_with_the_figure_size() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("f.png");
+        figure().write_png(&path).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG");
+        // IHDR: width and height, big-endian, at bytes 16..24.
+        let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+        let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+        assert_eq!((w, h), (1040, 424));
+    }
+
+    #[test]
+    fn tick_labels_are_short() {
+        assert_eq!(tick_label(1_000_000.0, false), "1M");
+        assert_eq!(tick_label(250_000.0, false), "250k");
+        assert_eq!(tick_label(2500.0, false), "2500");
+        assert_eq!(tick_label(0.25, false), "0.25");
+        assert_eq!(tick_label(3.0, true), "1000");
+        assert_eq!(tick_label(-2.0, true), "0.01");
     }
 }

@@ -197,6 +197,23 @@ impl Algo {
         }
     }
 
+    /// The name figures and tables use: `VPG-50`, `PPO`.
+    pub fn display_name(&self) -> String {
+        match self {
+            Algo::Vpg(v) => format!("VPG-{}", v.value_steps),
+            Algo::Ppo(_) => "PPO".into(),
+        }
+    }
+
+    /// Gradient steps the policy takes per iteration on a batch of `batch_size`: one for VPG,
+    /// `epochs * ceil(batch_size / minibatch_size)` for PPO.
+    pub fn policy_steps(&self, batch_size: usize) -> u64 {
+        match self {
+            Algo::Vpg(_) => 1,
+            Algo::Ppo(p) => (p.epochs * batch_size.div_ceil(p.minibatch_size.max(1))) as u64,
+        }
+    }
+
     /// Checks the settings, saying what to change.
     pub fn validate(&self, batch_size: usize) -> Result<(), String> {
         match self {

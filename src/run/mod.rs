@@ -31,7 +31,7 @@ use crate::config::{TrainConfig, first_difference, value_of};
 use crate::error::TrainError;
 use crate::eval::EvalStats;
 use crate::logger::{CsvLogger, numbers, read_column, row};
-use crate::plot::{Series, line_plot_svg};
+use crate::plot::{Curve, Figure, Panel};
 use crate::trainer::{IterationStats, Trainer};
 use tensorboard::EventWriter;
 
@@ -474,22 +474,24 @@ fn save_curve(dir: &Path, config: &TrainConfig) -> Result<(), TrainError> {
         config.env,
         config.seed
     );
-    let svg = line_plot_svg(
-        &title,
-        "env steps",
-        "episode return",
-        &[
-            Series {
-                label: "training episodes (mean per iteration)",
-                color: "#1f77b4",
-                points: &train,
-            },
-            Series {
-                label: "deterministic evaluation",
-                color: "#d62728",
-                points: &eval,
-            },
-        ],
-    );
+    let curve = |label: &str, points| Curve {
+        label: label.into(),
+        points,
+        band: Vec::new(),
+    };
+    let figure = Figure {
+        title,
+        columns: 1,
+        panels: vec![Panel {
+            x_label: "env steps".into(),
+            y_label: "episode return".into(),
+            curves: vec![
+                curve("training episodes (mean per iteration)", train),
+                curve("deterministic evaluation", eval),
+            ],
+            ..Panel::default()
+        }],
+    };
+    let svg = figure.to_svg()?;
     write_durably(&dir.join(CURVE_FILE), svg.as_bytes())
 }

@@ -1,0 +1,400 @@
+//! Results across runs: reading run folders, grouping seeds of one setting, and the paper's
+//! figures and table drawn from them (`critic plot`, and the end of `critic sweep`).
+//!
+//! A group is every run with the same env and the same config but for the seed, the budget,
+//! and the keys that change only speed or bookkeeping ([`IGNORED_KEYS`]). Its label is the
+//! algorithm's name (`VPG-50`, `PPO`), followed by the keys that tell it apart from the other
+//! groups of that algorithm on that env (`PPO epochs=1`).
+
+mod aggregate;
+mod figures;
+mod summary;
+
+use std::path::{Path, PathBuf};
+
+pub use aggregate::{Band, aggregate, first_at_or_after, mean_std, value_at};
+pub use figures::{FIGURES, figures};
+pub use summary::summary_markdown;
+
+use crate::checkpoint::CONFIG_FILE;
+use crate::config::TrainConfig;
+use crate::error::TrainError;
+use crate::run::PROGRESS_FILE;
+use crate::sweep::{MANIFEST_FILE, Manifest};
+
+/// Config keys that do not make runs different settings: the seed and budget, and keys that
+/// change only speed, evaluation or files.
+pub const IGNORED_KEYS: [&str; 11] = [
+    "env",
+    "seed",
+    "total_steps",
+    "env_threads",
+    "overlap",
+    "cpu_threads",
+    "checkpoint_every",
+    "tensorboard",
+    "eval_every",
+    "eval_episodes",
+    "eval_max_episode_steps",
+];
+
+/// One run folder's config and `progress.csv`.
+#[derive(Clone, Debug)]
+pub struct RunData {
+    /// The run folder.
+    pub dir: PathBuf,
+    /// Its `config.toml`.
+    pub config: TrainConfig,
+    columns: Vec<String>,
+    rows: Vec<Vec<Option<f64>>>,
+}
+
+impl RunData {
+    /// Reads a run folder's `config.toml` and `progress.csv`.
+    pub fn load(dir: &Path) -> Result<Self, TrainError> {
+        let config = TrainConfig::load(&dir.join(CONFIG_FILE))
+            .map_err(|e| TrainError::Io(format!("{} is not a run folder: {e}", dir.display())))?;
+        let csv = dir.join(PROGRESS_FILE);
+        let text = std::fs::read_to_string(&csv)
+            .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", csv.display())))?;
+        Ok(Self::from_csv(dir, config, &text))
+    }
+
+    /// A run from its config and the text of its `progress.csv`.
+    pub fn from_csv(dir: &Path, config: TrainConfig, csv: &str) -> Self {
+        let mut lines = csv.lines();
+        let columns = lines
+            .next()
+            .unwrap_or_default()
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let rows = lines
+            .map(|l| l.split(',').map(|f| f.parse::<f64>().ok()).collect())
+            .collect();
+        Self {
+            dir: dir.to_path_buf(),
+            config,
+            columns,
+            rows,
+        }
+    }
+
+    /// The env's full id (`Hopper-v5`).
+    pub fn env_id(&self) -> String {
+        critic_envs::task_id(&self.config.env)
+    }
+
+    /// `(x, y)` for the rows where both columns are measured, in row order.
+    pub fn series(&self, x: &str, y: &str) -> Vec<(f64, f64)> {
+        let find = |name: &str| self.columns.iter().position(|c| c == name);
+        let (Some(xi), Some(yi)) = (find(x), find(y)) else {
+            return Vec::new();
+        };
+        self.rows
+            .iter()
+            .filter_map(|r| Some((r.get(xi).copied()??, r.get(yi).copied()??)))
+            .collect()
+    }
+
+    /// `column` against the policy's gradient steps so far (iteration times
+    /// [`crate::Algo::policy_steps`]).
+    pub fn series_by_policy_steps(&self, column: &str) -> Vec<(f64, f64)> {
+        let per = self.config.algo.policy_steps(self.config.batch_size()) as f64;
+        self.series("iteration", column)
+            .into_iter()
+            .map(|(i, y)| (i * per, y))
+            .collect()
+    }
+
+    /// Env steps of the last row (0 without rows).
+    pub fn env_steps(&self) -> f64 {
+        self.series("env_steps", "env_steps")
+            .last()
+            .map_or(0.0, |p| p.0)
+    }
+}
+
+/// The runs under `paths`: a sweep folder gives the runs of its manifest, a run folder gives
+/// itself, and any other folder the run folders found below it (four levels deep at most).
+/// Runs without a `progress.csv` yet are left out.
+pub fn collect_runs(paths: &[PathBuf]) -> Result<Vec<RunData>, TrainError> {
+    let mut dirs = Vec::new();
+    for path in paths {
+        if !path.is_dir() {
+            return Err(TrainError::Io(format!(
+                "{} is not a folder; give sweep folders or run folders",
+                path.display()
+            )));
+        }
+        let found = run_dirs(path, 4)?;
+        if found.is_empty() {
+            return Err(TrainError::Io(format!(
+                "{} holds no runs (no {MANIFEST_FILE}, and no folder with {CONFIG_FILE} and {PROGRESS_FILE})",
+                path.display()
+            )));
+        }
+        dirs.extend(found);
+    }
+    dirs.dedup();
+    dirs.iter().map(|d| RunData::load(d)).collect()
+}
+
+fn is_run_dir(dir: &Path) -> bool {
+    dir.join(CONFIG_FILE).is_file() && dir.join(PROGRESS_FILE).is_file()
+}
+
+fn run_dirs(dir: &Path, depth: usize) -> Result<Vec<PathBuf>, TrainError> {
+    let manifest = dir.join(MANIFEST_FILE);
+    if manifest.is_file() {
+        let text = std::fs::read_to_string(&manifest)
+            .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", manifest.display())))?;
+        let m: Manifest = serde_json::from_str(&text).map_err(|e| {
+            TrainError::Io(format!(
+                "{} is not a sweep manifest: {e}",
+                manifest.display()
+            ))
+        })?;
+        return Ok(m
+            .runs
+            .iter()
+            .map(|r| dir.join(&r.dir))
+            .filter(|d| is_run_dir(d))
+            .collect());
+    }
+    if is_run_dir(dir) {
+        return Ok(vec![dir.to_path_buf()]);
+    }
+    if depth == 0 {
+        return Ok(Vec::new());
+    }
+    let mut subdirs: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", dir.display())))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir())
+        .collect();
+    subdirs.sort();
+    let mut out = Vec::new();
+    for sub in subdirs {
+        out.extend(run_dirs(&sub, depth - 1)?);
+    }
+    Ok(out)
+}
+
+/// The seeds of one setting on one env.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Group {
+    /// The env's full id.
+    pub env: String,
+    /// The setting's label (`VPG-50`, `PPO epochs=1`).
+    pub label: String,
+    /// Indices of its runs in the slice given to [`group_runs`], in order of seed.
+    pub runs: Vec<usize>,
+}
+
+/// The envs of `groups`, in order of first appearance.
+pub fn envs_of(groups: &[Group]) -> Vec<&str> {
+    let mut envs: Vec<&str> = Vec::new();
+    for g in groups {
+        if !envs.contains(&g.env.as_str()) {
+            envs.push(&g.env);
+        }
+    }
+    envs
+}
+
+/// A config as sorted dotted keys and TOML values, without [`IGNORED_KEYS`].
+type Identity = Vec<(String, String)>;
+
+/// The config as dotted keys and TOML values, without [`IGNORED_KEYS`].
+fn identity(config: &TrainConfig) -> Identity {
+    fn flatten(v: &toml::Value, path: String, out: &mut Vec<(String, String)>) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    flatten(v, p, out);
+                }
+            }
+            other => out.push((path, other.to_string())),
+        }
+    }
+    let mut out = Vec::new();
+    flatten(
+        &toml::Value::try_from(config).expect("config serialises to TOML"),
+        String::new(),
+        &mut out,
+    );
+    out.retain(|(k, _)| !IGNORED_KEYS.contains(&k.as_str()));
+    out.sort();
+    out
+}
+
+/// Sorts settings as the paper does: VPG by K, then PPO, then by label.
+fn setting_order(config: &TrainConfig) -> (u8, usize) {
+    match &config.algo {
+        crate::Algo::Vpg(v) => (0, v.value_steps),
+        crate::Algo::Ppo(_) => (1, 0),
+    }
+}
+
+/// Groups `runs` by env and setting (see the module's doc). Envs keep the order in which they
+/// first appear; within an env, settings are ordered VPG by K, then PPO.
+pub fn group_runs(runs: &[RunData]) -> Vec<Group> {
+    let ids: Vec<Identity> = runs.iter().map(|r| identity(&r.config)).collect();
+    let mut envs: Vec<String> = Vec::new();
+    for r in runs {
+        if !envs.contains(&r.env_id()) {
+            envs.push(r.env_id());
+        }
+    }
+    let mut groups = Vec::new();
+    for env in envs {
+        // Distinct settings on this env: (identity, run indices).
+        let mut settings: Vec<(&Identity, Vec<usize>)> = Vec::new();
+        for (i, _) in runs.iter().enumerate().filter(|(_, r)| r.env_id() == env) {
+            match settings.iter_mut().find(|(id, _)| **id == ids[i]) {
+                Some((_, members)) => members.push(i),
+                None => settings.push((&ids[i], vec![i])),
+            }
+        }
+        let mut env_groups: Vec<((u8, usize), Group)> = settings
+            .iter()
+            .map(|(id, members)| {
+                let config = &runs[members[0]].config;
+                let name = config.algo.display_name();
+                // Keys whose value differs among this algorithm's settings on this env.
+                let same_algo: Vec<&&Identity> = settings
+                    .iter()
+                    .filter(|(_, m)| runs[m[0]].config.algo.display_name() == name)
+                    .map(|(other, _)| other)
+                    .collect();
+                let differing: Vec<String> = id
+                    .iter()
+                    .filter(|kv| same_algo.iter().any(|other| !other.contains(kv)))
+                    .map(|(k, v)| format!("{}={v}", k.strip_prefix("algo.").unwrap_or(k)))
+                    .collect();
+                let label = std::iter::once(name)
+                    .chain(differing)
+                    .collect::<Vec<_>>()
+                    .join(" ");
+                let mut members = members.clone();
+                members.sort_by_key(|&i| runs[i].config.seed);
+                (
+                    setting_order(config),
+                    Group {
+                        env: env.clone(),
+                        label,
+                        runs: members,
+                    },
+                )
+            })
+            .collect();
+        env_groups.sort_by(|a, b| a.0.cmp(&b.0).then_with(|| a.1.label.cmp(&b.1.label)));
+        groups.extend(env_groups.into_iter().map(|(_, g)| g));
+    }
+    groups
+}
+
+/// Draws every figure of [`FIGURES`] (PNG and SVG) and writes `summary.md` into `out`, for
+/// `runs`; the table reports evaluations at the budget and at each of `step_counts` that a run
+/// reached. Returns the files written.
+pub fn write_report(
+    runs: &[RunData],
+    out: &Path,
+    step_counts: &[u64],
+) -> Result<Vec<PathBuf>, TrainError> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| TrainError::Io(format!("cannot create {}: {e}", out.display())))?;
+    let groups = group_runs(runs);
+    let mut written = Vec::new();
+    for (name, figure) in figures(runs, &groups) {
+        figure.write(out, name)?;
+        written.push(out.join(format!("{name}.png")));
+        written.push(out.join(format!("{name}.svg")));
+    }
+    let summary = out.join("summary.md");
+    crate::checkpoint::write_durably(
+        &summary,
+        summary_markdown(runs, &groups, step_counts).as_bytes(),
+    )?;
+    written.push(summary);
+    Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::algo::{Algo, Ppo, Vpg};
+
+    fn run(env: &str, algo: Algo, seed: u64, edit: impl Fn(&mut TrainConfig)) -> RunData {
+        let mut config = TrainConfig {
+            env: env.into(),
+            algo,
+            seed,
+            ..TrainConfig::default()
+        };
+        edit(&mut config);
+        RunData::from_csv(Path::new("x"), config, "iteration,env_steps\n1,2048\n")
+    }
+
+    #[test]
+    fn seeds_group_and_labels_name_what_differs() {
+        let vpg = |k| Algo::Vpg(Vpg { value_steps: k });
+        let ppo = |epochs| {
+            Algo::Ppo(Ppo {
+                epochs,
+                ..Ppo::default()
+            })
+        };
+        let runs = vec![
+            run("Hopper", ppo(10), 2, |_| {}),
+            run("Hopper", vpg(50), 1, |_| {}),
+            run("Hopper-v5", vpg(50), 2, |c| c.total_steps = 7),
+            run("Hopper", ppo(1), 1, |_| {}),
+            run("Hopper", ppo(10), 1, |c| c.env_threads = 3),
+            run("Hopper", vpg(1), 1, |_| {}),
+            run("Walker2d", vpg(50), 1, |c| c.gae_lambda = 1.0),
+        ];
+        let groups = group_runs(&runs);
+        let got: Vec<(&str, &str, Vec<usize>)> = groups
+            .iter()
+            .map(|g| (g.env.as_str(), g.label.as_str(), g.runs.clone()))
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                ("Hopper-v5", "VPG-1", vec![5]),
+                ("Hopper-v5", "VPG-50", vec![1, 2]),
+                ("Hopper-v5", "PPO epochs=1", vec![3]),
+                ("Hopper-v5", "PPO epochs=10", vec![4, 0]),
+                ("Walker2d-v5", "VPG-50", vec![6]),
+            ]
+        );
+    }
+
+    #[test]
+    fn series_skip_unmeasured_rows_and_count_policy_steps() {
+        let config = TrainConfig {
+            algo: Algo::Ppo(Ppo::default()),
+            ..TrainConfig::default()
+        };
+        let csv = "iteration,env_steps,eval_return\n1,2048,\n2,4096,5.5\n3,6144,7\n";
+        let r = RunData::from_csv(Path::new("x"), config, csv);
+        assert_eq!(
+            r.series("env_steps", "eval_return"),
+            vec![(4096.0, 5.5), (6144.0, 7.0)]
+        );
+        // 10 epochs of 32 minibatches of 64 per iteration.
+        assert_eq!(
+            r.series_by_policy_steps("eval_return"),
+            vec![(640.0, 5.5), (960.0, 7.0)]
+        );
+        assert_eq!(r.env_steps(), 6144.0);
+        assert!(r.series("env_steps", "nope").is_empty());
+    }
+}

@@ -1,0 +1,307 @@
+//! `critic sweep` and `critic plot` as a user runs them: a grid of tiny runs on a pure-Rust env,
+//! an interrupted sweep that is rerun, and clear errors for bad input.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn critic(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_critic"))
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into(),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+/// Tiny CartPole runs: batches of 16 x 32 steps, 4 iterations, an evaluation every 2.
+const TINY: [&str; 8] = [
+    "--envs",
+    "CartPole-v1",
+    "--total-steps",
+    "2048",
+    "--set",
+    "num_steps=32",
+    "--set",
+    "eval_every=1024",
+];
+
+fn manifest(dir: &Path) -> critic::sweep::Manifest {
+    let text = std::fs::read_to_string(dir.join("sweep.json")).unwrap();
+    serde_json::from_str(&text).unwrap()
+}
+
+fn state(run_dir: &Path) -> Option<critic::run::RunState> {
+    critic::run::read_status(run_dir).map(|s| s.state)
+}
+
+#[test]
+fn a_sweep_of_six_runs_writes_its_manifest_run_folders_and_figures() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("sw");
+    let mut args = vec!["sweep", "--algos", "vpg:1,vpg:5,ppo", "--seeds", "1-2"];
+    args.extend(TINY);
+    args.extend([
+        "--set",
+        "eval_episodes=2",
+        "--jobs",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let (code, stdout, stderr) = critic(&args);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    assert!(
+        stderr.contains("6 runs (0 finished, 6 to run), 2 at once with one thread each"),
+        "{stderr}"
+    );
+    let m = manifest(&dir);
+    let names: Vec<&str> = m.runs.iter().map(|r| r.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "vpg1-CartPole-v1-seed1",
+            "vpg5-CartPole-v1-seed1",
+            "ppo-CartPole-v1-seed1",
+            "vpg1-CartPole-v1-seed2",
+            "vpg5-CartPole-v1-seed2",
+            "ppo-CartPole-v1-seed2",
+        ]
+    );
+    for run in &m.runs {
+        let run_dir = dir.join(&run.dir);
+        assert_eq!(
+            state(&run_dir),
+            Some(critic::run::RunState::Finished),
+            "{}",
+            run.name
+        );
+        let config = critic::TrainConfig::load(&run_dir.join("config.toml")).unwrap();
+        assert_eq!(
+            (config.num_steps, config.total_steps, config.eval_episodes),
+            (32, 2048, 2)
+        );
+        assert_eq!(config.seed, run.seed);
+        assert!(
+            stderr.contains(&format!("{}: finished 2048 steps", run.name)),
+            "{stderr}"
+        );
+        assert!(dir.join("logs").join(format!("{}.log", run.name)).is_file());
+    }
+    for (name, _) in critic::results::FIGURES {
+        for ext in ["png", "svg"] {
+            let f = dir.join("plots").join(format!("{name}.{ext}"));
+            assert!(
+                std::fs::metadata(&f).unwrap().len() > 1000,
+                "{}",
+                f.display()
+            );
+        }
+    }
+    let summary = std::fs::read_to_string(dir.join("plots/summary.md")).unwrap();
+    for label in ["| VPG-1 |", "| VPG-5 |", "| PPO |"] {
+        let row = summary.lines().find(|l| l.starts_with(label)).unwrap();
+        assert!(row.ends_with("(2) |"), "{row}");
+    }
+    assert!(
+        stdout.contains("plotted 6 runs (3 settings on 1 envs)"),
+        "{stdout}"
+    );
+
+    // The same command again finds every run finished and starts none.
+    let (code, _, stderr) = critic(&args);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("6 runs (6 finished, 0 to run)"), "{stderr}");
+
+    // Another grid in the same folder is refused.
+    let mut other = args.clone();
+    other[4] = "1-3";
+    let (code, _, stderr) = critic(&other);
+    assert_ne!(code, 0);
+    assert!(stderr.contains("holds another sweep"), "{stderr}");
+
+    // `critic plot` on run folders directly, into a folder of one's choosing.
+    let out = tmp.path().join("figs");
+    let (code, stdout, stderr) = critic(&[
+        "plot",
+        dir.join("runs/vpg1-CartPole-v1-seed1").to_str().unwrap(),
+        dir.join("runs/vpg1-CartPole-v1-seed2").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("plotted 2 runs (1 settings on 1 envs)"),
+        "{stdout}"
+    );
+    assert!(out.join("eval_return.png").is_file() && out.join("summary.md").is_file());
+}
+
+#[test]
+fn an_interrupted_sweep_reruns_only_what_is_left() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("sw");
+    let out = dir.to_str().unwrap().to_string();
+    // Three runs one after the other; the second is long enough to interrupt.
+    let args = [
+        "sweep",
+        "--envs",
+        "CartPole-v1",
+        "--algos",
+        "vpg:1",
+        "--seeds",
+        "1-3",
+        "--total-steps",
+        "200000",
+        "--set",
+        "num_steps=8",
+        "--jobs",
+        "1",
+        "--no-plot",
+        "--out",
+        &out,
+    ];
+    let first = dir.join("runs/vpg1-CartPole-v1-seed1");
+    let second = dir.join("runs/vpg1-CartPole-v1-seed2");
+    // Interrupt once the first run has finished and the second has logged a few rows.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_critic"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(600);
+    while !(state(&first) == Some(critic::run::RunState::Finished)
+        && std::fs::read_to_string(second.join("progress.csv"))
+            .is_ok_and(|t| t.lines().count() > 3))
+    {
+        assert!(
+            Instant::now() < deadline,
+            "the sweep did not get to its second run"
+        );
+        assert!(child.try_wait().unwrap().is_none(), "the sweep ended early");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let first_csv = std::fs::read(first.join("progress.csv")).unwrap();
+    unsafe {
+        libc::kill(child.id() as i32, libc::SIGINT);
+    }
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("stopped vpg1-CartPole-v1-seed2"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("1 of 3 runs finished, 1 stopped with a checkpoint, 1 not started"),
+        "{stderr}"
+    );
+    assert_eq!(state(&second), Some(critic::run::RunState::Stopped));
+    assert!(!dir.join("runs/vpg1-CartPole-v1-seed3").exists());
+
+    let (code, stdout, stderr) = critic(&args);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    assert!(stderr.contains("3 runs (1 finished, 2 to run)"), "{stderr}");
+    assert!(
+        !stderr.contains("vpg1-CartPole-v1-seed1: finished"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("[2/3] vpg1-CartPole-v1-seed2: finished"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("[3/3] vpg1-CartPole-v1-seed3: finished"),
+        "{stderr}"
+    );
+    // The finished run was left alone; the stopped one was resumed, not restarted.
+    assert_eq!(
+        std::fs::read(first.join("progress.csv")).unwrap(),
+        first_csv
+    );
+    let log = std::fs::read_to_string(dir.join("logs/vpg1-CartPole-v1-seed2.log")).unwrap();
+    assert!(log.contains("resuming"), "{log}");
+    for seed in 1..=3 {
+        let d = dir.join(format!("runs/vpg1-CartPole-v1-seed{seed}"));
+        assert_eq!(state(&d), Some(critic::run::RunState::Finished));
+    }
+}
+
+#[test]
+fn bad_sweep_and_plot_input_gets_clear_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("sw");
+    let out = out.to_str().unwrap();
+    let cases: [(&[&str], &str); 7] = [
+        (
+            &[
+                "sweep",
+                "--envs",
+                "CartPole-v1",
+                "--algos",
+                "vpg:1",
+                "--set",
+                "gae_lamda=1",
+                "--out",
+                out,
+            ],
+            "unknown config key `gae_lamda`",
+        ),
+        (
+            &[
+                "sweep",
+                "--envs",
+                "CartPole-v1",
+                "--algos",
+                "a2c",
+                "--out",
+                out,
+            ],
+            "unknown setting `a2c`",
+        ),
+        (
+            &[
+                "sweep",
+                "--envs",
+                "CartPole-v1",
+                "--algos",
+                "vpg",
+                "--seeds",
+                "5-1",
+                "--out",
+                out,
+            ],
+            "runs backwards",
+        ),
+        (
+            &["sweep", "--envs", "CartPol", "--algos", "vpg", "--out", out],
+            "CartPol",
+        ),
+        (
+            &[
+                "sweep",
+                "--envs",
+                "CartPole-v1",
+                "--algos",
+                "vpg",
+                "--set",
+                "gae_lambda=3",
+                "--out",
+                out,
+            ],
+            "gae_lambda",
+        ),
+        (&["plot", "/nonexistent/folder"], "is not a folder"),
+        (&["plot", tmp.path().to_str().unwrap()], "holds no runs"),
+    ];
+    for (args, expected) in cases {
+        let (code, stdout, stderr) = critic(args);
+        assert_ne!(code, 0, "{args:?}: {stdout}");
+        assert!(stderr.contains(expected), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}
