@@ -33,6 +33,7 @@ timed() { # NAME ARGS...: runs critic ARGS, writing its wall time to $OUT/NAME.s
   "$bin" "$@"
   echo $((SECONDS - start)) >"$OUT/$name.seconds"
 }
+commit=$(git rev-parse --short HEAD 2>/dev/null || echo '(no git)')
 mkdir -p "$OUT" "$RESULTS"
 trap 'kill -INT $(jobs -p) 2>/dev/null; wait' INT TERM
 timed hopper "${hopper[@]}" &
@@ -43,7 +44,7 @@ wait %1 && wait %2
 {
   echo "# How these results were made"
   echo
-  echo "critic $(git rev-parse --short HEAD 2>/dev/null || echo '(no git)'), $(date -u +%Y-%m-%d), $(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs))."
+  echo "critic at commit $commit, $(date -u +%Y-%m-%d), $(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs))."
   echo
   echo "| command | wall time |"
   echo "|---|---|"
