@@ -18,7 +18,8 @@ use crate::error::TrainError;
 /// One line of a panel.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Curve {
-    /// Legend label; curves with the same label share a colour.
+    /// Legend label. Curves whose labels agree up to a bracketed suffix (`VPG-50 (3 seeds)`
+    /// and `VPG-50 (2 seeds)`) share a colour in a figure.
     pub label: String,
     /// `(x, y)` points in order of x.
     pub points: Vec<(f64, f64)>,
@@ -131,12 +132,12 @@ impl Figure {
         self.write_png(&dir.join(format!("{name}.png")))
     }
 
-    /// Every label in the figure, in order of first appearance: the colour index of each.
+    /// Every colour key in the figure, in order of first appearance: the colour index of each.
     fn labels(&self) -> Vec<&str> {
         let mut labels: Vec<&str> = Vec::new();
         for curve in self.panels.iter().flat_map(|p| &p.curves) {
-            if !labels.contains(&curve.label.as_str()) {
-                labels.push(&curve.label);
+            if !labels.contains(&color_key(&curve.label)) {
+                labels.push(color_key(&curve.label));
             }
         }
         labels
@@ -163,6 +164,11 @@ impl Figure {
         }
         root.present().map_err(err)
     }
+}
+
+/// The part of a label that picks its colour: all before a bracketed suffix.
+fn color_key(label: &str) -> &str {
+    label.split(" (").next().unwrap_or(label)
 }
 
 /// `v` transformed for an axis: `log10(v)` on a log axis (`None` when `v <= 0`).
@@ -269,7 +275,10 @@ fn draw_panel<DB: DrawingBackend>(
         .draw()?;
     let mut labelled = false;
     for ((curve, line), band) in panel.curves.iter().zip(&lines).zip(&bands) {
-        let i = labels.iter().position(|l| *l == curve.label).unwrap_or(0);
+        let i = labels
+            .iter()
+            .position(|l| *l == color_key(&curve.label))
+            .unwrap_or(0);
         let color = PALETTE[i % PALETTE.len()];
         if band.len() >= 2 {
             let outline: Vec<(f64, f64)> = band
@@ -365,6 +374,17 @@ mod tests {
         let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
         let h = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
         assert_eq!((w, h), (1040, 424));
+    }
+
+    #[test]
+    fn one_setting_has_one_colour_whatever_its_seed_count() {
+        let mut f = figure();
+        f.panels[1].curves = vec![Curve {
+            label: "PPO (1 seed)".into(),
+            ..Curve::default()
+        }];
+        f.panels[0].curves[1].label = "PPO (3 seeds)".into();
+        assert_eq!(f.labels(), vec!["VPG-50", "PPO"]);
     }
 
     #[test]

@@ -303,10 +303,7 @@ impl Grid {
     }
 
     /// `base` with every combination of the `--set` axes that apply to it.
-    fn combinations(
-        &self,
-        base: TrainConfig,
-    ) -> Result<Vec<Combination>, ConfigError> {
+    fn combinations(&self, base: TrainConfig) -> Result<Vec<Combination>, ConfigError> {
         let mut out = vec![(base, BTreeMap::new())];
         for axis in &self.sets {
             let mut next = Vec::new();
