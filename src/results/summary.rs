@@ -87,19 +87,26 @@ pub fn summary_markdown(runs: &[RunData], groups: &[Group], step_counts: &[u64])
         "## At the end of each run\n\nThe last evaluation of each run (env steps trained: {}).\n\n",
         budgets.join("; ")
     ));
-    out.push_str(&table(runs, groups, &envs, |r| last(r, "eval_return")));
+    let at_end = table(runs, groups, &envs, |r| last(r, "eval_return"));
+    out.push_str(&at_end);
     for &s in step_counts {
         let reached = runs.iter().any(|r| r.env_steps() >= s as f64);
         if !reached {
             continue;
         }
-        out.push_str(&format!(
-            "\n## At {} env steps\n\nThe first evaluation at or after {s} env steps, for the runs that reached it.\n\n",
-            steps(s)
-        ));
-        out.push_str(&table(runs, groups, &envs, |r| {
+        let at_s = table(runs, groups, &envs, |r| {
             first_at_or_after(&r.series("env_steps", "eval_return"), s as f64)
-        }));
+        });
+        out.push_str(&format!("\n## At {} env steps\n\n", steps(s)));
+        if at_s == at_end {
+            out.push_str(&format!(
+                "The same as at the end: each run's first evaluation at or after {s} env steps is its last.\n"
+            ));
+        } else {
+            out.push_str(&format!(
+                "The first evaluation at or after {s} env steps, for the runs that reached it.\n\n{at_s}"
+            ));
+        }
     }
     out.push_str(
         "\n## Value-estimation error at the end\n\n\
@@ -172,6 +179,12 @@ mod tests {
         assert!(md.contains("| PPO | 1500.0 ± 0.0 (1) |"), "{md}");
         // No run reached 5M: no table for it.
         assert!(!md.contains("5M"), "{md}");
+        // At 2M every run's first evaluation at or after it is its last: no second table.
+        let md2 = summary_markdown(&runs[..2], &group_runs(&runs[..2]), &[2_000_000]);
+        assert!(
+            md2.contains("## At 2M env steps\n\nThe same as at the end"),
+            "{md2}"
+        );
         // The value error at the end: (300, 200) / 1 -> 250 +- 50.
         assert!(md.contains("| VPG-50 | 250.0 ± 50.0 (2) |"), "{md}");
         assert!(
