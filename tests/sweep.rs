@@ -52,6 +52,18 @@ fn a_sweep_of_six_runs_writes_its_manifest_run_folders_and_figures() {
         "--out",
         dir.to_str().unwrap(),
     ]);
+    // A dry run lists the runs and creates nothing.
+    let mut dry = args.clone();
+    dry.push("--dry-run");
+    let (code, stdout, stderr) = critic(&dry);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stdout.contains("ppo-CartPole-v1-seed2  2048 env steps  to start"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("6 runs into"), "{stdout}");
+    assert!(!dir.exists());
+
     let (code, stdout, stderr) = critic(&args);
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     assert!(

@@ -54,6 +54,9 @@ pub struct SweepArgs {
     /// Do not draw the figures at the end.
     #[arg(long)]
     no_plot: bool,
+    /// List the runs the grid expands to, with where each stands, and exit.
+    #[arg(long)]
+    dry_run: bool,
 }
 
 /// What a run of the sweep needs at the start.
@@ -234,6 +237,22 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| Path::new("sweeps").join(grid.default_folder_name()));
+    if args.dry_run {
+        for (run, plan) in manifest.runs.iter().zip(&planned) {
+            let state = match todo(&dir.join(&run.dir)) {
+                Todo::Done => "finished",
+                Todo::Resume => "to resume",
+                Todo::Start => "to start",
+            };
+            println!(
+                "{}  {} env steps  {state}",
+                run.name,
+                plan.config.iterations() * plan.config.batch_size() as u64
+            );
+        }
+        println!("{} runs into {}", manifest.runs.len(), dir.display());
+        return Ok(());
+    }
     prepare(&dir, &grid, &manifest, &configs)?;
 
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
