@@ -360,6 +360,11 @@ mod tests {
         for text in ["returns", "Hopper-v5", "VPG-50", "PPO", "env steps"] {
             assert!(svg.contains(text), "no `{text}` in the SVG");
         }
+        // Each curve is a line in its colour plus its legend entry; the second panel has none.
+        for color in ["#1F77B4", "#FF7F0E"] {
+            let line = format!("<polyline fill=\"none\" opacity=\"1\" stroke=\"{color}\"");
+            assert_eq!(svg.matches(&line).count(), 2, "{color}");
+        }
         assert_eq!(figure().size(), (1040, 424));
     }
 

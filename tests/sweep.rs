@@ -103,7 +103,7 @@ fn a_sweep_of_six_runs_writes_its_manifest_run_folders_and_figures() {
         );
         assert!(dir.join("logs").join(format!("{}.log", run.name)).is_file());
     }
-    for (name, _) in critic::results::FIGURES {
+    for (name, _) in critic::results::figure_names() {
         for ext in ["png", "svg"] {
             let f = dir.join("plots").join(format!("{name}.{ext}"));
             assert!(
@@ -112,6 +112,11 @@ fn a_sweep_of_six_runs_writes_its_manifest_run_folders_and_figures() {
                 f.display()
             );
         }
+    }
+    // The evaluation figure has a line per setting, labelled with its seeds.
+    let svg = std::fs::read_to_string(dir.join("plots/eval_return.svg")).unwrap();
+    for label in ["VPG-1 (2 seeds)", "VPG-5 (2 seeds)", "PPO (2 seeds)"] {
+        assert!(svg.contains(label), "no `{label}` in eval_return.svg");
     }
     let summary = std::fs::read_to_string(dir.join("plots/summary.md")).unwrap();
     for label in ["| VPG-1 |", "| VPG-5 |", "| PPO |"] {

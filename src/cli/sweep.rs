@@ -89,13 +89,9 @@ struct Running {
 
 /// Env steps of the last row of a run's `progress.csv` (0 without one).
 fn logged_steps(run_dir: &Path) -> u64 {
-    let Ok(text) = std::fs::read_to_string(run_dir.join(critic::run::PROGRESS_FILE)) else {
-        return 0;
-    };
-    text.lines()
-        .skip(1)
-        .filter_map(|l| l.split(',').nth(1)?.parse::<u64>().ok())
-        .last()
+    critic::logger::read_column(&run_dir.join(critic::run::PROGRESS_FILE), "env_steps")
+        .ok()
+        .and_then(|rows| rows.last().map(|p| p.0 as u64))
         .unwrap_or(0)
 }
 

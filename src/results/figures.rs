@@ -79,15 +79,11 @@ const SPECS: [Spec; 6] = [
     },
 ];
 
-/// The figures' file names (without extension) and what each shows.
-pub const FIGURES: [(&str, &str); 6] = [
-    (SPECS[0].name, SPECS[0].title),
-    (SPECS[1].name, SPECS[1].title),
-    (SPECS[2].name, SPECS[2].title),
-    (SPECS[3].name, SPECS[3].title),
-    (SPECS[4].name, SPECS[4].title),
-    (SPECS[5].name, SPECS[5].title),
-];
+/// The figures' file names (without extension) and what each shows, in the order
+/// [`figures`] returns them.
+pub fn figure_names() -> impl Iterator<Item = (&'static str, &'static str)> {
+    SPECS.iter().map(|s| (s.name, s.title))
+}
 
 /// The mean +- std curve of `group` for `column`.
 fn curve(runs: &[RunData], group: &Group, column: &str, x: X, log_y: bool) -> Curve {
@@ -116,7 +112,7 @@ fn curve(runs: &[RunData], group: &Group, column: &str, x: X, log_y: bool) -> Cu
     }
 }
 
-/// Every figure of [`FIGURES`] for `groups` of `runs`, with its file name.
+/// Every figure of [`figure_names`] for `groups` of `runs`, with its file name.
 pub fn figures(runs: &[RunData], groups: &[Group]) -> Vec<(&'static str, Figure)> {
     let envs = envs_of(groups);
     SPECS
@@ -191,7 +187,7 @@ mod tests {
         ];
         let groups = group_runs(&runs);
         let figs = figures(&runs, &groups);
-        assert_eq!(figs.len(), FIGURES.len());
+        assert_eq!(figs.len(), figure_names().count());
         let (name, eval) = &figs[0];
         assert_eq!(*name, "eval_return");
         assert_eq!((eval.columns, eval.panels.len()), (2, 2));

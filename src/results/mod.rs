@@ -13,7 +13,7 @@ mod summary;
 use std::path::{Path, PathBuf};
 
 pub use aggregate::{Band, aggregate, first_at_or_after, mean_std, value_at};
-pub use figures::{FIGURES, figures};
+pub use figures::{figure_names, figures};
 pub use summary::summary_markdown;
 
 use crate::checkpoint::CONFIG_FILE;
@@ -134,9 +134,12 @@ pub fn collect_runs(paths: &[PathBuf]) -> Result<Vec<RunData>, TrainError> {
                 path.display()
             )));
         }
-        dirs.extend(found);
+        for dir in found {
+            if !dirs.contains(&dir) {
+                dirs.push(dir);
+            }
+        }
     }
-    dirs.dedup();
     dirs.iter().map(|d| RunData::load(d)).collect()
 }
 
@@ -300,7 +303,7 @@ pub fn group_runs(runs: &[RunData]) -> Vec<Group> {
     groups
 }
 
-/// Draws every figure of [`FIGURES`] (PNG and SVG) and writes `summary.md` into `out`, for
+/// Draws every figure of [`figure_names`] (PNG and SVG) and writes `summary.md` into `out`, for
 /// `runs`; the table reports evaluations at the budget and at each of `step_counts` that a run
 /// reached. Returns the files written.
 pub fn write_report(
