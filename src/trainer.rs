@@ -13,8 +13,9 @@
 //!    critic's.
 //!
 //! With `overlap` (the default), the critic's steps of step 3 run on a thread of their own
-//! while this thread collects the next iteration's rollout (step 1 of the next iteration,
-//! which needs only the actor, already updated). The iteration waits for the critic's steps
+//! from the start of the update, while this thread takes the policy's steps and then collects
+//! the next iteration's rollout (step 1 of the next iteration, which needs only the actor,
+//! already updated). The iteration waits for the critic's steps
 //! before it evaluates and returns, so its statistics, evaluation, checkpoints and NaN checks
 //! all see the finished update, and the run computes exactly what it computes without overlap.
 //! The rollout is not collected ahead before an iteration that ends at a checkpoint
@@ -390,53 +391,72 @@ impl Trainer {
         }
         let algo = self.config.algo.clone();
         let plan = algo.plan(batch.len, &mut self.update_rng);
-        let actor_stats = match algo.update_actor(&mut self.agent.split().0, &batch, &plan) {
-            Ok(stats) => stats,
-            Err(error) => {
-                // The error the update in the paper's order (critic first) would have met.
-                let error = algo.first_error(&mut self.agent.split().1, &batch, &plan, error);
-                return Err(self.non_finite(error));
-            }
-        };
-
         let batch_size = self.config.batch_size() as u64;
         let ahead = may_collect_ahead
             && self.iteration + 1 < self.config.iterations()
             && !crossed(self.env_steps, batch_size, self.config.checkpoint_every);
-        let critic_stats = match (&self.critic_pool, ahead) {
-            (Some(critic_pool), true) => {
-                // The next rollout needs the updated actor only.
-                let actor = self.agent.actor.valid();
+        let (actor_stats, critic_stats) = match &self.critic_pool {
+            Some(critic_pool) => {
+                // The critic's steps share nothing with the policy's: they run on a thread of
+                // their own from the start of the update, while this thread takes the policy's
+                // steps and then (`ahead`) collects the next rollout with the updated actor.
                 let from = self.rollout_origin();
-                let (_, mut critic) = self.agent.split();
+                let (mut actor, mut critic) = self.agent.split();
                 let (envs, buffer, config, device) =
                     (&mut self.envs, &mut self.buffer, &self.config, &self.device);
-                let (critic_stats, collected, seconds, envs_before) = std::thread::scope(|scope| {
+                let (actor_stats, critic_stats, next) = std::thread::scope(|scope| {
                     let job = scope.spawn(|| {
                         critic_pool.install(|| algo.update_critic(&mut critic, &batch, &plan))
                     });
-                    let t0 = Instant::now();
-                    // For a stop before the next iteration (`pause`); an error here (an env
-                    // that fails to save) only means that a stop finishes that iteration.
-                    let envs_before = envs
-                        .save_state()
-                        .ok()
-                        .filter(|s| s.unsaved_envs().is_empty());
-                    let collected = collect(envs, buffer, &actor, config, device, from);
-                    let seconds = t0.elapsed().as_secs_f64();
+                    let actor_stats = algo.update_actor(&mut actor, &batch, &plan);
+                    let next = (ahead && actor_stats.is_ok()).then(|| {
+                        let t0 = Instant::now();
+                        // For a stop before the next iteration (`pause`); an error here (an
+                        // env that fails to save) only means that a stop finishes that
+                        // iteration.
+                        let envs_before = envs
+                            .save_state()
+                            .ok()
+                            .filter(|s| s.unsaved_envs().is_empty());
+                        let collected =
+                            collect(envs, buffer, &actor.actor.valid(), config, device, from);
+                        Ahead {
+                            collected,
+                            seconds: t0.elapsed().as_secs_f64(),
+                            envs_before,
+                        }
+                    });
                     let critic_stats = job
                         .join()
                         .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-                    (critic_stats, collected, seconds, envs_before)
+                    (actor_stats, critic_stats, next)
                 });
-                self.ahead = Some(Ahead {
-                    collected,
-                    seconds,
-                    envs_before,
-                });
-                critic_stats
+                self.ahead = next;
+                let actor_stats = match (actor_stats, &critic_stats) {
+                    (Ok(stats), _) => stats,
+                    // The error the update in the paper's order (critic first) would have met.
+                    (Err(_), Err(critic_error)) => {
+                        return Err(self.non_finite(critic_error.clone()));
+                    }
+                    (Err(error), Ok(_)) => return Err(self.non_finite(error)),
+                };
+                (actor_stats, critic_stats)
             }
-            _ => algo.update_critic(&mut self.agent.split().1, &batch, &plan),
+            None => {
+                let actor_stats = match algo.update_actor(&mut self.agent.split().0, &batch, &plan)
+                {
+                    Ok(stats) => stats,
+                    Err(error) => {
+                        // The error the update in the paper's order (critic first) would have
+                        // met.
+                        let error =
+                            algo.first_error(&mut self.agent.split().1, &batch, &plan, error);
+                        return Err(self.non_finite(error));
+                    }
+                };
+                let critic_stats = algo.update_critic(&mut self.agent.split().1, &batch, &plan);
+                (actor_stats, critic_stats)
+            }
         };
         let critic_stats = critic_stats.map_err(|e| self.non_finite(e))?;
         let update = UpdateStats::of(actor_stats, critic_stats);

@@ -70,7 +70,7 @@ impl Agent {
         adam_epsilon: f64,
         max_grad_norm: f64,
     ) -> Self {
-        let adam = || AdamConfig::new().with_epsilon(adam_epsilon as f32).init();
+        let adam = || super::adam::adam(adam_epsilon);
         Self {
             actor,
             critic,

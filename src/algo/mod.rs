@@ -10,11 +10,13 @@
 //! policy's steps do not depend on the critic's; the trainer can therefore run the critic's
 //! steps on another thread while it collects the next rollout (`overlap`).
 
+mod adam;
 mod agent;
 mod clip;
 mod ppo;
 mod vpg;
 
+pub use adam::{FusedAdam, adam};
 pub use agent::{
     ADVANTAGE_EPSILON, ActorLearner, Agent, Batch, CriticLearner, NonFinite, normalize_advantages,
 };
