@@ -25,6 +25,7 @@ mod normalize;
 mod registry;
 mod render;
 mod space;
+mod step_pool;
 mod vec_env;
 pub mod video;
 pub mod wrappers;

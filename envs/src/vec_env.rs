@@ -1,7 +1,10 @@
 //! A vector of N envs stepped together, with autoreset in Rust.
 
+use std::sync::Mutex;
+
 use serde::{Deserialize, Serialize};
 
+use crate::step_pool::StepPool;
 use crate::{Action, Env, EnvError, EnvState, EpisodeStats, Space, Step};
 
 /// Seeds for the `n` envs of a vector, derived from one run seed: env `i` gets `seed + i`,
@@ -86,8 +89,9 @@ pub struct VecEnv {
     /// Some env calls into Python: step the vector under one attachment to the interpreter,
     /// in the calling thread.
     python: bool,
-    /// The threads [`VecEnv::step`] steps the envs on; `None`: in the calling thread.
-    pool: Option<rayon::ThreadPool>,
+    /// The threads [`VecEnv::step`] steps the envs on, the calling thread among them; `None`:
+    /// in the calling thread alone.
+    pool: Option<StepPool>,
 }
 
 /// One env of a vector with its own counters, so that envs can step on separate threads.
@@ -224,21 +228,17 @@ impl VecEnv {
             self.pool = None;
             return Ok(());
         }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .thread_name(|i| format!("critic-env-{i}"))
-            .build()
-            .map_err(|e| EnvError::Other {
-                env: self.id().to_string(),
-                message: format!("cannot start {threads} threads to step the envs on: {e}"),
-            })?;
+        let pool = StepPool::new(threads, "critic-env").map_err(|e| EnvError::Other {
+            env: self.id().to_string(),
+            message: format!("cannot start {threads} threads to step the envs on: {e}"),
+        })?;
         self.pool = Some(pool);
         Ok(())
     }
 
     /// The threads [`VecEnv::step`] steps the envs on (1: the calling thread).
     pub fn threads(&self) -> usize {
-        self.pool.as_ref().map_or(1, |p| p.current_num_threads())
+        self.pool.as_ref().map_or(1, StepPool::threads)
     }
 
     /// Number of envs.
@@ -330,18 +330,23 @@ impl VecEnv {
                 .map(|(index, (slot, action))| slot.step(index, action, space))
                 .collect::<Result<_, _>>()?,
             Some(pool) => {
-                use rayon::prelude::*;
-                let results: Vec<Result<EnvStep, EnvError>> = pool.install(|| {
-                    self.slots
-                        .par_iter_mut()
-                        .zip(actions)
-                        .enumerate()
-                        .with_max_len(1)
-                        .map(|(index, (slot, action))| slot.step(index, action, space))
-                        .collect()
+                // Each env behind its own lock, which only the thread that claims it takes.
+                let jobs: Vec<Mutex<(&mut Slot, Option<Result<EnvStep, EnvError>>)>> = self
+                    .slots
+                    .iter_mut()
+                    .map(|slot| Mutex::new((slot, None)))
+                    .collect();
+                pool.run(n, |index| {
+                    let mut job = jobs[index].lock().unwrap_or_else(|e| e.into_inner());
+                    job.1 = Some(job.0.step(index, &actions[index], space));
                 });
                 // In env order, so that the lowest failing env's error is the one returned.
-                results.into_iter().collect::<Result<_, _>>()?
+                jobs.into_iter()
+                    .map(|job| {
+                        let (_, result) = job.into_inner().unwrap_or_else(|e| e.into_inner());
+                        result.expect("every env stepped")
+                    })
+                    .collect::<Result<_, _>>()?
             }
         };
         Ok(assemble(steps, self.obs_dim))

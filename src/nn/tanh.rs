@@ -427,7 +427,15 @@ mod tests {
     fn vector_widths_agree_bit_for_bit() {
         let xs: Vec<f32> = (0..300_001)
             .map(|i| (i as f32 - 150_000.0) * 8e-5)
-            .chain([f32::NAN, -f32::NAN, f32::INFINITY, -f32::INFINITY, 1e-40, -0.0, 0.0])
+            .chain([
+                f32::NAN,
+                -f32::NAN,
+                f32::INFINITY,
+                -f32::INFINITY,
+                1e-40,
+                -0.0,
+                0.0,
+            ])
             .chain([CLAMP, -CLAMP, 9.02, 44.5, 50.0, f32::MAX, f32::MIN])
             .collect();
         let mut portable = xs.clone();
