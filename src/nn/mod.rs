@@ -8,6 +8,7 @@
 
 mod actor;
 mod critic;
+mod dense;
 mod distribution;
 mod init;
 mod mlp;

@@ -230,7 +230,15 @@ fn tanh_in_place(v: &mut [f32]) {
 /// `v <- tanh(v)` with the AVX2 kernel where the CPU has it; returns the slopes.
 fn tanh_slope_in_place(v: &mut [f32]) -> Vec<f32> {
     let mut slope = Vec::with_capacity(v.len());
-    let spare = &mut slope.spare_capacity_mut()[..v.len()];
+    tanh_slope_into(v, &mut slope.spare_capacity_mut()[..v.len()]);
+    // SAFETY: `tanh_slope_into` wrote all v.len() slopes.
+    unsafe { slope.set_len(v.len()) };
+    slope
+}
+
+/// `v <- tanh(v)`, `spare <- 1 - tanh(v)^2` (as long as `v`), with the AVX2 kernel where the
+/// CPU has it.
+fn tanh_slope_into(v: &mut [f32], spare: &mut [MaybeUninit<f32>]) {
     #[cfg(target_arch = "x86_64")]
     let vectorised = std::is_x86_feature_detected!("avx2");
     #[cfg(not(target_arch = "x86_64"))]
@@ -244,8 +252,37 @@ fn tanh_slope_in_place(v: &mut [f32]) -> Vec<f32> {
     } else {
         tanh_slope_loop(v, spare);
     }
-    // SAFETY: both paths wrote all v.len() slopes.
-    unsafe { slope.set_len(v.len()) };
+}
+
+/// `z <- tanh(z + bias)` for `z` a row-major `[rows, bias.len()]` buffer, and the slopes
+/// `1 - tanh^2` if `with_slope`: the bias add and the tanh in one sweep (row blocks that stay
+/// in the L1 cache between the two), with the same operations as an add followed by [`tanh`].
+pub(super) fn bias_tanh_in_place(
+    z: &mut [f32],
+    bias: &[f32],
+    with_slope: bool,
+) -> Option<Vec<f32>> {
+    let width = bias.len();
+    let mut slope = with_slope.then(|| Vec::<f32>::with_capacity(z.len()));
+    // Rows per block: about 4096 values.
+    let rows = (4096 / width.max(1)).max(1);
+    for (b, block) in z.chunks_mut(rows * width).enumerate() {
+        for row in block.chunks_exact_mut(width) {
+            for (z, b) in row.iter_mut().zip(bias) {
+                *z += *b;
+            }
+        }
+        match &mut slope {
+            None => tanh_in_place(block),
+            Some(slope) => {
+                let start = b * rows * width;
+                let spare = &mut slope.spare_capacity_mut()[..block.len()];
+                tanh_slope_into(block, spare);
+                // SAFETY: `tanh_slope_into` wrote the block's slopes after the `start` before.
+                unsafe { slope.set_len(start + block.len()) };
+            }
+        }
+    }
     slope
 }
 
