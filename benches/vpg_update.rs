@@ -2,7 +2,9 @@
 //! actions of 6, `[64, 64]` tanh networks, on Burn's flex CPU backend.
 //!
 //! `cargo bench --bench vpg_update` reports:
-//! - `value_step`: one full-batch critic step (forward, backward, global clipping, Adam);
+//! - `value_step`: one full-batch critic step (loss, gradient, global clipping, Adam), as
+//!   training takes it (`CriticLearner::value_step`: critic's own gradient on flex);
+//! - `value_step_autodiff`: the same step with the gradient from `loss.backward()`;
 //! - `value_steps_50`: the 50 value steps of one update;
 //! - `update_k50`: a whole VPG-50 update (50 value steps, one policy step, diagnostics).
 //! - `critic_forward`: the critic's forward pass alone, for the forward/backward split.
@@ -61,6 +63,14 @@ fn bench(c: &mut Criterion) {
     });
     group.bench_function("value_step", |b| {
         b.iter(|| {
+            let (_, mut learner) = agent.split();
+            learner
+                .value_step(batch.obs.clone(), batch.returns.clone(), String::new)
+                .unwrap()
+        })
+    });
+    group.bench_function("value_step_autodiff", |b| {
+        b.iter(|| {
             let loss = agent.value_loss(batch.obs.clone(), batch.returns.clone());
             let mut grads = loss.backward();
             agent.step_critic(&mut grads, String::new).unwrap()
@@ -68,10 +78,11 @@ fn bench(c: &mut Criterion) {
     });
     group.bench_function("value_steps_50", |b| {
         b.iter(|| {
+            let (_, mut learner) = agent.split();
             for _ in 0..50 {
-                let loss = agent.value_loss(batch.obs.clone(), batch.returns.clone());
-                let mut grads = loss.backward();
-                agent.step_critic(&mut grads, String::new).unwrap();
+                learner
+                    .value_step(batch.obs.clone(), batch.returns.clone(), String::new)
+                    .unwrap();
             }
         })
     });

@@ -171,7 +171,20 @@ fn clipped_adam_step<M: burn::module::Module>(
     name: &'static str,
     during: impl FnOnce() -> String,
 ) -> Result<f64, NonFinite> {
-    let mut params = GradientsParams::from_module(grads, &*network);
+    let params = GradientsParams::from_module(grads, &*network);
+    adam_step(network, optim, lr, max_norm, params, name, during)
+}
+
+/// [`clipped_adam_step`] with the gradients taken out already.
+fn adam_step<M: burn::module::Module>(
+    network: &mut M,
+    optim: &mut ModuleOptimizer,
+    lr: f64,
+    max_norm: f64,
+    mut params: GradientsParams,
+    name: &'static str,
+    during: impl FnOnce() -> String,
+) -> Result<f64, NonFinite> {
     let norm = clip_grad_norm(&*network, &mut params, max_norm);
     finite(norm, name, "gradient norm", during)?;
     *network = optim.step(lr, network.clone(), params);
@@ -280,13 +293,47 @@ impl CriticLearner<'_> {
         grads: &mut Gradients,
         during: impl FnOnce() -> String,
     ) -> Result<f64, NonFinite> {
+        let params = GradientsParams::from_module(grads, &*self.critic);
+        self.step_params(params, during)
+    }
+
+    /// One step on the value loss of `obs` against `returns`: the loss, its gradient, clipping
+    /// and Adam. Returns the loss (before the step) and the gradient norm before clipping; a
+    /// non-finite loss or norm is an error and the step is not taken.
+    ///
+    /// On flex the gradient comes from [`crate::nn::value_loss_and_grads`] (the same bits as
+    /// autodiff, without its graph); elsewhere from `loss.backward()`.
+    pub fn value_step(
+        &mut self,
+        obs: Tensor<2>,
+        returns: Tensor<1>,
+        during: impl Fn() -> String,
+    ) -> Result<(f64, f64), NonFinite> {
+        let (loss, params) = match crate::nn::value_loss_and_grads(self.critic, &obs, &returns) {
+            Some(computed) => computed,
+            None => {
+                let loss = self.value_loss(obs, returns);
+                let grads = loss.backward();
+                let params = GradientsParams::from_grads(grads, &*self.critic);
+                (scalar(loss), params)
+            }
+        };
+        let loss = finite(loss, "critic", "loss", &during)?;
+        Ok((loss, self.step_params(params, during)?))
+    }
+
+    fn step_params(
+        &mut self,
+        params: GradientsParams,
+        during: impl FnOnce() -> String,
+    ) -> Result<f64, NonFinite> {
         let (lr, max_norm) = (self.lr, self.max_grad_norm);
-        clipped_adam_step(
+        adam_step(
             self.critic,
             self.optim,
             lr,
             max_norm,
-            grads,
+            params,
             "critic",
             during,
         )

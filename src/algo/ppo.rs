@@ -187,10 +187,7 @@ impl PolicyUpdate for Ppo {
             let during = || self.during(batch.len, epoch, m);
             let obs = batch.obs.clone().select(0, idx.clone());
             let returns = batch.returns.clone().select(0, idx);
-            let v_loss = learner.value_loss(obs, returns);
-            let mut grads = v_loss.backward();
-            finite(scalar(v_loss), "critic", "loss", during)?;
-            v_norm += learner.step(&mut grads, during)?;
+            v_norm += learner.value_step(obs, returns, during)?.1;
             minibatches += 1;
         }
         let value_loss_after =

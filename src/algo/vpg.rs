@@ -94,13 +94,12 @@ impl PolicyUpdate for Vpg {
         let mut value_loss_before = 0.0;
         for k in 0..k_total {
             let during = || format!("value step {} of {k_total}", k + 1);
-            let loss = learner.value_loss(batch.obs.clone(), batch.returns.clone());
-            let mut grads = loss.backward();
-            let loss = finite(scalar(loss), "critic", "loss", during)?;
+            let (loss, norm) =
+                learner.value_step(batch.obs.clone(), batch.returns.clone(), during)?;
             if k == 0 {
                 value_loss_before = loss;
             }
-            value_grad_norm += learner.step(&mut grads, during)?;
+            value_grad_norm += norm;
         }
         let value_loss_after =
             learner.batch_value_loss(batch, || format!("the end of the {k_total} value steps"))?;

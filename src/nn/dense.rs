@@ -62,7 +62,7 @@ pub fn linear_tanh(layer: &Linear, x: Tensor<2>) -> Tensor<2> {
 const PARALLEL_THRESHOLD: usize = 192 * 192 * 192;
 
 /// `tanh(x W + b)` and, if `with_slope`, the slopes `1 - tanh^2`.
-fn forward(
+pub(super) fn forward(
     x: &FlexTensor,
     weight: &FlexTensor,
     bias: &FlexTensor,

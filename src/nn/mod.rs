@@ -13,6 +13,7 @@ mod distribution;
 mod init;
 mod mlp;
 mod tanh;
+mod value_grad;
 
 pub use actor::{Actor, ActorConfig, PolicyOutput};
 pub use critic::{Critic, CriticConfig};
@@ -22,3 +23,4 @@ pub use distribution::{
 pub use init::orthogonal;
 pub use mlp::Mlp;
 pub use tanh::tanh as fast_tanh;
+pub use value_grad::value_loss_and_grads;
