@@ -107,8 +107,17 @@ pub(super) fn forward(
         );
         z.set_len(m * n);
     }
-    let bias = bias.clone().into_data();
-    let bias: &[f32] = bias.as_slice().expect("an f32 bias");
+    let bias_values: Vec<f32>;
+    let bias: &[f32] = if bias.layout().is_contiguous() && bias.layout().start_offset() == 0 {
+        &bias.storage::<f32>()[..n]
+    } else {
+        bias_values = bias
+            .clone()
+            .into_data()
+            .try_to_vec::<f32>()
+            .expect("an f32 bias");
+        &bias_values
+    };
     let slope = super::tanh::bias_tanh_in_place(&mut z, bias, with_slope);
     let tensor = |v: Vec<f32>| FlexTensor::from_data(TensorData::new(v, [m, n]));
     (tensor(z), slope.map(tensor))

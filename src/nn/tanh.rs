@@ -100,8 +100,8 @@ fn tanh_slope_loop(v: &mut [f32], slope: &mut [MaybeUninit<f32>]) {
 /// flight to overlap the chains of successive vectors by itself (`[2048, 64]` took 0.28 ms).
 /// Here four vectors go through each stage together, and an empty `asm!` that takes the four
 /// values in registers after each stage keeps LLVM's scheduler from putting the chains back
-/// one after the other: 36% faster on the reference machine (`critic::nn::tanh` in
-/// `cargo bench --bench elementwise`: 0.xx ms against 0.xx ms for a `[2048, 64]` tensor).
+/// one after the other: a value step's two `[2048, 64]` passes went from 0.59 ms to 0.35 ms on
+/// the reference machine (README, Performance).
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use std::arch::x86_64::*;
