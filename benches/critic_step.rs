@@ -7,38 +7,11 @@
 //!
 //! `cargo bench --bench critic_step` prints microseconds per step, medians of 5 runs.
 
+mod common;
+
 use std::time::Instant;
 
-use burn::tensor::Device;
-use critic::algo::{Agent, Batch};
-use critic::nn::{ActorConfig, CriticConfig};
-use critic_envs::{BoxSpace, Space};
-use rand::{RngExt, SeedableRng};
-use rand_chacha::ChaCha8Rng;
-
 const OBS: usize = 11;
-
-fn setup(batch: usize) -> (Agent, Batch) {
-    let device = Device::flex().autodiff();
-    let mut rng = ChaCha8Rng::seed_from_u64(1);
-    let space = Space::Box(BoxSpace::uniform(-1.0, 1.0, 3));
-    let actor = ActorConfig::default().init(OBS, &space, &mut rng, &device);
-    let critic = CriticConfig::default().init(OBS, &mut rng, &device);
-    let agent = Agent::new(actor, critic, 3e-4, 3e-4, 1e-8, 1.0);
-    let mut uniform = |n: usize| {
-        (0..n)
-            .map(|_| rng.random_range(-1.0f32..1.0))
-            .collect::<Vec<_>>()
-    };
-    let obs = uniform(batch * OBS);
-    let actions = uniform(batch * 3);
-    let adv: Vec<f64> = uniform(batch).into_iter().map(f64::from).collect();
-    let ret: Vec<f64> = uniform(batch)
-        .into_iter()
-        .map(|x| 10.0 * x as f64)
-        .collect();
-    (agent, Batch::new(&obs, &actions, &adv, &ret, &device))
-}
 
 /// Microseconds per step over `steps` steps, in a one-thread kernel pool as the trainer runs.
 fn time(own_gradient: bool, batch: usize, steps: usize) -> f64 {
@@ -47,7 +20,7 @@ fn time(own_gradient: bool, batch: usize, steps: usize) -> f64 {
         .build()
         .unwrap();
     pool.install(|| {
-        let (mut agent, batch) = setup(batch);
+        let (mut agent, batch) = common::agent_and_batch(batch, OBS, 3, 1);
         let (_, mut learner) = agent.split();
         let start = Instant::now();
         for _ in 0..steps {

@@ -9,13 +9,12 @@
 //! - `update_k50`: a whole VPG-50 update (50 value steps, one policy step, diagnostics).
 //! - `critic_forward`: the critic's forward pass alone, for the forward/backward split.
 
+mod common;
+
 use burn::module::Module;
-use burn::tensor::Device;
 use criterion::{Criterion, criterion_group, criterion_main};
 use critic::algo::{Agent, Batch, PolicyUpdate, Vpg};
-use critic::nn::{ActorConfig, CriticConfig};
-use critic_envs::{BoxSpace, Space};
-use rand::{RngExt, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 const BATCH: usize = 2048;
@@ -23,25 +22,7 @@ const OBS: usize = 17;
 const ACT: usize = 6;
 
 fn setup() -> (Agent, Batch) {
-    let device = Device::flex().autodiff();
-    let mut rng = ChaCha8Rng::seed_from_u64(0);
-    let space = Space::Box(BoxSpace::uniform(-1.0, 1.0, ACT));
-    let actor = ActorConfig::default().init(OBS, &space, &mut rng, &device);
-    let critic = CriticConfig::default().init(OBS, &mut rng, &device);
-    let agent = Agent::new(actor, critic, 3e-4, 3e-4, 1e-8, 1.0);
-    let mut uniform = |n: usize| {
-        (0..n)
-            .map(|_| rng.random_range(-1.0f32..1.0))
-            .collect::<Vec<_>>()
-    };
-    let obs = uniform(BATCH * OBS);
-    let actions = uniform(BATCH * ACT);
-    let adv: Vec<f64> = uniform(BATCH).into_iter().map(f64::from).collect();
-    let ret: Vec<f64> = uniform(BATCH)
-        .into_iter()
-        .map(|x| 10.0 * x as f64)
-        .collect();
-    (agent, Batch::new(&obs, &actions, &adv, &ret, &device))
+    common::agent_and_batch(BATCH, OBS, ACT, 0)
 }
 
 fn bench(c: &mut Criterion) {
