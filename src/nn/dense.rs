@@ -1,8 +1,8 @@
 //! A hidden layer, `tanh(x W + b)`, as one autodiff operation on Burn's flex backend.
 //!
-//! Burn computes the layer as a matrix product into a zeroed buffer (which flex then copies
-//! into an aligned one), a second pass for the bias, and [`super::fast_tanh`] as a third node
-//! of the autodiff graph. Here the product goes straight into an uninitialised buffer (the same
+//! Burn computes the layer as a matrix product into a zeroed buffer (which Burn's `Bytes`
+//! copies again when malloc's alignment is below its own), a second pass for the bias, and
+//! [`super::fast_tanh`] as a third node of the autodiff graph. Here the product goes straight into an uninitialised buffer (the same
 //! `gemm` call as flex's, so the same bits), the bias add and the tanh run in one sweep over
 //! cache-sized blocks, and the graph gets one node. The backward pass is Burn's own for these
 //! operations, in the same order: the gradient times the tanh's slope, then Burn's linear
