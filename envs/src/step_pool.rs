@@ -36,8 +36,8 @@ struct State {
     job: Option<Job>,
     /// Helpers inside the current job.
     inside: usize,
-    /// A helper's `f` panicked in the current job.
-    panicked: bool,
+    /// What a helper's `f` panicked with in the current job, if it did.
+    panicked: Option<Box<dyn std::any::Any + Send>>,
     shutdown: bool,
 }
 
@@ -104,7 +104,7 @@ impl StepPool {
             let mut state = self.lock();
             state.generation += 1;
             state.job = Some(job);
-            state.panicked = false;
+            state.panicked = None;
         }
         self.shared.job_posted.notify_all();
         let mine = catch_unwind(AssertUnwindSafe(claim));
@@ -119,13 +119,10 @@ impl StepPool {
                 .wait(state)
                 .unwrap_or_else(|e| e.into_inner());
         }
-        let helper_panicked = state.panicked;
+        let helper_panic = state.panicked.take();
         drop(state);
-        if let Err(panic) = mine {
+        if let Some(panic) = mine.err().or(helper_panic) {
             resume_unwind(panic);
-        }
-        if helper_panicked {
-            panic!("a step thread panicked while stepping an env");
         }
     }
 
@@ -175,7 +172,9 @@ fn help(shared: &Shared) {
         // SAFETY: the caller keeps the job alive until `inside` drops to 0 below.
         let result = catch_unwind(AssertUnwindSafe(|| unsafe { (*job.0)() }));
         let mut state = shared.state.lock().unwrap_or_else(|e| e.into_inner());
-        state.panicked |= result.is_err();
+        if let Err(panic) = result {
+            state.panicked.get_or_insert(panic);
+        }
         state.inside -= 1;
         if state.inside == 0 {
             shared.job_left.notify_one();
@@ -225,7 +224,9 @@ mod tests {
                     std::thread::sleep(std::time::Duration::from_micros(50));
                 })
             }));
-            assert!(hit.is_err());
+            // The panic's own message, from whichever thread stepped env 5.
+            let payload = hit.expect_err("a panic");
+            assert_eq!(payload.downcast_ref::<&str>(), Some(&"env 5"));
         }
         let done = AtomicU64::new(0);
         pool.run(4, |_| {

@@ -213,7 +213,7 @@ mod tests {
     /// Forward values and the gradients of x, W and b, against Burn's `Linear` followed by
     /// `fast_tanh`, on the autodiff device and off it: every bit the same. The shapes cover a
     /// minibatch, a full batch (where gemm may use the thread pool), a remainder after the
-    /// tanh kernel's blocks, and an input that needs no gradient.
+    /// tanh kernel's blocks, an input that needs no gradient, and an empty batch.
     #[test]
     fn fused_layers_are_bit_identical_to_linear_then_tanh() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -223,6 +223,7 @@ mod tests {
             (2048, 64, 64, true),
             (37, 5, 3, true),
             (2048, 11, 64, false),
+            (0, 4, 3, true),
         ] {
             let layer = Linear {
                 weight: Param::from_tensor(random(&mut rng, [d_in, d_out], 3.0, &device)),
