@@ -432,34 +432,18 @@ impl Trainer {
                     (actor_stats, critic_stats, next)
                 });
                 self.ahead = next;
-                let actor_stats = match (actor_stats, &critic_stats) {
-                    (Ok(stats), _) => stats,
-                    // The error the update in the paper's order (critic first) would have met.
-                    (Err(_), Err(critic_error)) => {
-                        return Err(self.non_finite(critic_error.clone()));
-                    }
-                    (Err(error), Ok(_)) => return Err(self.non_finite(error)),
-                };
                 (actor_stats, critic_stats)
             }
             None => {
-                let actor_stats = match algo.update_actor(&mut self.agent.split().0, &batch, &plan)
-                {
-                    Ok(stats) => stats,
-                    Err(error) => {
-                        // The error the update in the paper's order (critic first) would have
-                        // met.
-                        let error =
-                            algo.first_error(&mut self.agent.split().1, &batch, &plan, error);
-                        return Err(self.non_finite(error));
-                    }
-                };
+                // The critic's steps run even when the policy's stopped, so that the error
+                // reported is the same as with overlap.
+                let actor_stats = algo.update_actor(&mut self.agent.split().0, &batch, &plan);
                 let critic_stats = algo.update_critic(&mut self.agent.split().1, &batch, &plan);
                 (actor_stats, critic_stats)
             }
         };
-        let critic_stats = critic_stats.map_err(|e| self.non_finite(e))?;
-        let update = UpdateStats::of(actor_stats, critic_stats);
+        let update =
+            UpdateStats::of_halves(actor_stats, critic_stats).map_err(|e| self.non_finite(e))?;
         let update_seconds = update_start.elapsed().as_secs_f64();
         self.last_losses = Some(LastLosses {
             iteration: self.iteration + 1,

@@ -15,12 +15,20 @@
 //! checkpoints are unchanged. Other backends and dtypes, and any non-contiguous buffer, take
 //! Burn's `Adam`.
 
+use burn::backend::Flex;
 use burn::backend::flex::FlexTensor;
-use burn::backend::{DispatchKindConversion, DispatchTensor, Flex};
 use burn::optim::{
     Adam, AdamConfig, AdamState, AdaptiveMomentumState, LearningRate, ModuleOptimizer, Optimizer,
 };
 use burn::tensor::{DType, Device, Tensor, TensorData};
+
+use crate::nn::flex::primitive;
+
+#[cfg(test)]
+thread_local! {
+    /// Steps the one-pass loop took on this thread (tests check that it, not the fallback, ran).
+    static FUSED_STEPS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+}
 
 /// Adam's first-moment decay (PyTorch's and Burn's default, the paper's).
 const BETA_1: f32 = 0.9;
@@ -72,12 +80,12 @@ impl Optimizer for FusedAdam {
             return self.burn.step(lr, tensor, grad, state);
         }
         let shape = tensor.shape();
-        let (param, grad) = (flex(tensor), flex(grad));
+        let (param, grad) = (primitive(tensor), primitive(grad));
         let moments = state.map(|s| {
             (
                 s.momentum.time,
-                flex(s.momentum.moment_1),
-                flex(s.momentum.moment_2),
+                primitive(s.momentum.moment_1),
+                primitive(s.momentum.moment_2),
             )
         });
         if !contiguous(&grad)
@@ -94,6 +102,8 @@ impl Optimizer for FusedAdam {
         }
         let n = shape.num_elements();
         let mut param = param;
+        #[cfg(test)]
+        FUSED_STEPS.with(|c| c.set(c.get() + 1));
         let (time, m, v) = match moments {
             Some((time, mut m, mut v)) => {
                 let coefs = Coefs::new(lr, self.epsilon, time + 1);
@@ -181,13 +191,6 @@ fn first_step_in_place(param: &mut [f32], grad: &[f32], c: &Coefs) -> (Vec<f32>,
     (m, v)
 }
 
-/// A flex tensor's primitive.
-fn flex<const D: usize>(t: Tensor<D>) -> FlexTensor {
-    <DispatchTensor as DispatchKindConversion<Flex>>::try_into_backend(t.into_dispatch())
-        .expect("a flex float tensor")
-        .float()
-}
-
 /// Whether a buffer holds the tensor's values in order from its start.
 fn contiguous(t: &FlexTensor) -> bool {
     t.layout().is_contiguous() && t.layout().start_offset() == 0
@@ -225,6 +228,7 @@ mod tests {
         let burn = AdamConfig::new().with_epsilon(1e-8).build();
         let mut p_fused = random(&mut rng, [37, 5], 1.0);
         let mut p_burn = p_fused.clone();
+        FUSED_STEPS.with(|c| c.set(0));
         let (mut s_fused, mut s_burn) = (None, None);
         for step in 0..20 {
             let scale = [1e-6, 1e-2, 1.0, 30.0][step % 4];
@@ -258,6 +262,8 @@ mod tests {
                 "second moment after step {step}"
             );
         }
+        // Every step took the one-pass loop, not Burn's Adam.
+        assert_eq!(FUSED_STEPS.with(|c| c.get()), 20);
     }
 
     /// A strided (transposed) parameter goes through Burn's Adam and gives its result.

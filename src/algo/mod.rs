@@ -53,6 +53,19 @@ pub struct UpdateStats {
 }
 
 impl UpdateStats {
+    /// The update from its two halves' results. When a half stopped, its error; when both
+    /// did, the critic's, which the paper's order (value steps first) would have met first.
+    pub fn of_halves(
+        actor: Result<ActorStats, NonFinite>,
+        critic: Result<CriticStats, NonFinite>,
+    ) -> Result<Self, NonFinite> {
+        match (actor, critic) {
+            (Ok(actor), Ok(critic)) => Ok(Self::of(actor, critic)),
+            (_, Err(critic_error)) => Err(critic_error),
+            (Err(actor_error), Ok(_)) => Err(actor_error),
+        }
+    }
+
     /// The diagnostics of an update from those of its two halves.
     pub fn of(actor: ActorStats, critic: CriticStats) -> Self {
         Self {
@@ -119,7 +132,7 @@ pub trait PolicyUpdate {
     ///
     /// Stops with [`NonFinite`] at the first loss or gradient that is NaN or infinite, before
     /// that gradient reaches the optimizer. (When both halves stop, the critic's error is the
-    /// one reported: see [`PolicyUpdate::first_error`].)
+    /// one reported: see [`UpdateStats::of_halves`].)
     fn update_actor(
         &self,
         actor: &mut ActorLearner<'_>,
@@ -147,28 +160,8 @@ pub trait PolicyUpdate {
     ) -> Result<UpdateStats, NonFinite> {
         let plan = self.plan(batch.len, rng);
         let (mut actor, mut critic) = agent.split();
-        let actor = match self.update_actor(&mut actor, batch, &plan) {
-            Ok(stats) => stats,
-            Err(error) => return Err(self.first_error(&mut critic, batch, &plan, error)),
-        };
-        let critic = self.update_critic(&mut critic, batch, &plan)?;
-        Ok(UpdateStats::of(actor, critic))
-    }
-
-    /// The error to report when the policy's steps stopped with `actor_error`: the critic's
-    /// steps still run (on this thread), and if they stop too, their error is returned, as
-    /// the paper's order (value steps first) would have met it first; else `actor_error`.
-    fn first_error(
-        &self,
-        critic: &mut CriticLearner<'_>,
-        batch: &Batch,
-        plan: &UpdatePlan,
-        actor_error: NonFinite,
-    ) -> NonFinite {
-        match self.update_critic(critic, batch, plan) {
-            Err(critic_error) => critic_error,
-            Ok(_) => actor_error,
-        }
+        let actor = self.update_actor(&mut actor, batch, &plan);
+        UpdateStats::of_halves(actor, self.update_critic(&mut critic, batch, &plan))
     }
 }
 

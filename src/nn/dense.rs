@@ -42,11 +42,7 @@ pub fn linear_tanh(layer: &Linear, x: Tensor<2>) -> Tensor<2> {
     let x = x.into_dispatch();
     match x.autodiff {
         DispatchAutodiffContext::Disabled => {
-            let [x, weight, bias] = [x, weight, bias].map(|t| {
-                <DispatchTensor as DispatchKindConversion<Flex>>::try_into_backend(t)
-                    .expect("a flex float tensor")
-                    .float()
-            });
+            let [x, weight, bias] = [x, weight, bias].map(super::flex::from_dispatch);
             Tensor::from_primitive::<Flex>(forward(&x, &weight, &bias, false).0)
         }
         DispatchAutodiffContext::Enabled(GradientCheckpointingStrategy::Disabled) => {
@@ -56,6 +52,13 @@ pub fn linear_tanh(layer: &Linear, x: Tensor<2>) -> Tensor<2> {
             tracked::<BalancedCheckpointing>([x, weight, bias])
         }
     }
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Forward passes the fused layer took on this thread (tests check that it, not the
+    /// composition, ran).
+    static FUSED_FORWARDS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
 }
 
 /// Threshold of `m n k` from which flex lets `gemm` use the thread pool (flex's rule).
@@ -68,6 +71,8 @@ pub(super) fn forward(
     bias: &FlexTensor,
     with_slope: bool,
 ) -> (FlexTensor, Option<FlexTensor>) {
+    #[cfg(test)]
+    FUSED_FORWARDS.with(|c| c.set(c.get() + 1));
     let (xl, wl) = (x.layout(), weight.layout());
     let (m, k, n) = (xl.shape()[0], xl.shape()[1], wl.shape()[1]);
     let (x_rs, x_cs) = (xl.strides()[0], xl.strides()[1]);
@@ -232,7 +237,13 @@ mod tests {
             let x = random(&mut rng, [batch, d_in], 2.0, &device);
             let x = if x_tracked { x.require_grad() } else { x };
             let r = random(&mut rng, [batch, d_out], 1.0, &device);
+            let before = FUSED_FORWARDS.with(|c| c.get());
             let fused = linear_tanh(&layer, x.clone());
+            assert_eq!(
+                FUSED_FORWARDS.with(|c| c.get()),
+                before + 1,
+                "the fused layer ran"
+            );
             let plain = crate::nn::fast_tanh(layer.forward(x.clone()));
             assert_eq!(
                 bits(fused.clone()),
@@ -259,8 +270,15 @@ mod tests {
             // Off the autodiff device (a policy acting, evaluation).
             let valid = layer.valid();
             let x = x.inner();
+            let before = FUSED_FORWARDS.with(|c| c.get());
+            let fused = linear_tanh(&valid, x.clone());
             assert_eq!(
-                bits(linear_tanh(&valid, x.clone())),
+                FUSED_FORWARDS.with(|c| c.get()),
+                before + 1,
+                "the fused layer ran"
+            );
+            assert_eq!(
+                bits(fused),
                 bits(crate::nn::fast_tanh(valid.forward(x))),
                 "forward without autodiff"
             );

@@ -10,6 +10,7 @@ mod actor;
 mod critic;
 mod dense;
 mod distribution;
+pub(crate) mod flex;
 mod init;
 mod mlp;
 mod tanh;

@@ -356,10 +356,7 @@ pub fn tanh<const D: usize>(x: Tensor<D>) -> Tensor<D> {
     let x = x.into_dispatch();
     match x.autodiff {
         DispatchAutodiffContext::Disabled => {
-            let x = <DispatchTensor as DispatchKindConversion<Flex>>::try_into_backend(x)
-                .expect("a flex float tensor")
-                .float();
-            Tensor::from_primitive::<Flex>(forward(x, false).0)
+            Tensor::from_primitive::<Flex>(forward(super::flex::from_dispatch(x), false).0)
         }
         DispatchAutodiffContext::Enabled(GradientCheckpointingStrategy::Disabled) => {
             tracked::<NoCheckpointing, D>(x)

@@ -12,14 +12,15 @@
 //! `loss.backward()` (`the_gradient_is_bit_identical_to_autodiffs`). Other backends and dtypes
 //! return `None`, and the caller takes the autodiff path.
 
+use burn::backend::Flex;
 use burn::backend::flex::FlexTensor;
 use burn::backend::ops::{FloatTensorOps, ModuleOps};
-use burn::backend::{DispatchKindConversion, DispatchTensor, Flex};
 use burn::module::{Param, ParamId};
 use burn::optim::GradientsParams;
 use burn::tensor::{DType, Shape, Tensor};
 
 use super::Critic;
+use super::flex::primitive;
 
 /// The value loss of `critic` on `obs` against `returns`, and its gradient with respect to the
 /// critic's parameters; `None` where this path does not apply (see the module's doc).
@@ -43,8 +44,8 @@ pub fn value_loss_and_grads(
         return None;
     }
     let [batch, _] = obs.dims();
-    let x = flex(obs.into_dispatch());
-    let returns = flex(returns.into_dispatch());
+    let x = primitive(obs);
+    let returns = primitive(returns);
 
     // Forward, keeping each hidden layer's input and slope.
     let mut inputs = Vec::with_capacity(critic.body.layers.len());
@@ -104,16 +105,9 @@ pub fn value_loss_and_grads(
     Some((loss_value, grads))
 }
 
-/// A flex float primitive.
-fn flex(t: DispatchTensor) -> FlexTensor {
-    <DispatchTensor as DispatchKindConversion<Flex>>::try_into_backend(t)
-        .expect("a flex float tensor")
-        .float()
-}
-
 /// A parameter's value, as a flex primitive.
 fn param<const D: usize>(p: &Param<Tensor<D>>) -> FlexTensor {
-    flex(p.val().inner().into_dispatch())
+    primitive(p.val().inner())
 }
 
 /// `grad` (of rank `D`, the parameter's) as the gradient of parameter `id`.
