@@ -7,7 +7,8 @@
 # without the `gymnasium` feature (tests/gymnasium_disabled.rs: Gymnasium names give
 # "feature off", native envs still work), builds the benches, and finally checks that a critic
 # built without the features still compiles, trains on a pure-Rust env and refuses a MuJoCo one,
-# and that one built with Gymnasium but without native MuJoCo trains Hopper through the adapter.
+# and that one built with Gymnasium but without native MuJoCo trains Hopper through the adapter
+# (both with the test build's dependencies, so that they rebuild critic alone).
 #
 # The other Burn backends are built in, once, in the same target folder: `ndarray` and `wgpu`
 # are tested (wgpu on Mesa's software Vulkan driver, installed here when missing and the machine
@@ -38,13 +39,20 @@ fi
 
 features="ndarray,wgpu"
 cargo test --release --workspace --features "$features"
-DOCS_RS=1 cargo check --release -p critic --features cuda
+# Without the default features too, so that the code without Python and without the other
+# backends is type-checked as well.
+DOCS_RS=1 cargo check --release -p critic --no-default-features --features cuda
 # This file is compiled out when the feature is on, so the workspace run above skips it.
 cargo test --release -p critic-envs --no-default-features --test gymnasium_disabled
 cargo build --release --workspace --benches --features "$features"
 
 # Without Python support (this replaces target/release/critic; the next cargo test relinks it).
-cargo build --release --no-default-features
+# The backends and one bench come along only so that every dependency is built with the same
+# features as by the test build above (a bench brings the dev-dependencies' features in, and
+# Cargo.toml names the crates whose features numpy turns on): then these builds recompile
+# critic alone, not Burn's whole stack again.
+same_deps=(--features "$features" --bin critic --bench vpg_update)
+cargo build --release --no-default-features "${same_deps[@]}"
 out=$(mktemp -d)
 bin="${CARGO_TARGET_DIR:-target}/release/critic"
 "$bin" --algo vpg --value-steps 5 --env CartPole-v1 --total-steps 4096 --out "$out/run"
@@ -56,7 +64,7 @@ fi
 grep -q "feature off" <<<"$msg" || { echo "unexpected error: $msg" >&2; exit 1; }
 # With Gymnasium but without the native MuJoCo envs (a venv elsewhere, or no libmujoco link at
 # build time): MuJoCo names go through the adapter.
-cargo build --release --no-default-features --features gymnasium
+cargo build --release --no-default-features --features gymnasium "${same_deps[@]}"
 msg=$("$bin" --env Hopper --total-steps 2048 --out "$out/h" 2>&1) || { echo "$msg" >&2; exit 1; }
 grep -q "env Hopper-v5: Gymnasium adapter" <<<"$msg" || { echo "unexpected: $msg" >&2; exit 1; }
 rm -rf "$out"
