@@ -2,11 +2,12 @@
 //!
 //! Burn computes the layer as a matrix product into a zeroed buffer (which Burn's `Bytes`
 //! copies again when malloc's alignment is below its own), a second pass for the bias, and
-//! [`super::fast_tanh`] as a third node of the autodiff graph. Here the product goes straight into an uninitialised buffer (the same
-//! `gemm` call as flex's, so the same bits), the bias add and the tanh run in one sweep over
-//! cache-sized blocks, and the graph gets one node. The backward pass is Burn's own for these
-//! operations, in the same order: the gradient times the tanh's slope, then Burn's linear
-//! backward (`linear_x_backward`, `linear_weight_backward`, `linear_bias_backward` of flex).
+//! [`super::fast_tanh`] as a third node of the autodiff graph. Here the product goes straight
+//! into an uninitialised buffer ([`super::gemm`]: the same `gemm` call as flex's, so the same
+//! bits), the bias add and the tanh run in one sweep over cache-sized blocks, and the graph
+//! gets one node. The backward pass is Burn's own for these operations, in the same order: the
+//! gradient times the tanh's slope, then Burn's linear backward (the input's and the weight's
+//! products through [`super::gemm`], the bias's sum through flex).
 //! So a network computes exactly what it computes with Burn's `Linear` and
 //! [`super::fast_tanh`] (`fused_layers_are_bit_identical_to_linear_then_tanh`), only faster.
 //! Other backends, dtypes and shapes take that composition.
@@ -37,7 +38,16 @@ pub fn linear_tanh(layer: &Linear, x: Tensor<2>) -> Tensor<2> {
     if !fusable {
         return super::fast_tanh(layer.forward(x));
     }
-    let weight = layer.weight.val().into_dispatch();
+    let weight = layer.weight.val();
+    // An input without autodiff meets autodiff parameters as a constant, as Burn's ops take
+    // it: give it the parameters' autodiff kind.
+    let x = match weight.gradient_checkpointing_strategy() {
+        Some(strategy) if !x.is_autodiff() => {
+            x.autodiff().with_gradient_checkpointing_strategy(strategy)
+        }
+        _ => x,
+    };
+    let weight = weight.into_dispatch();
     let bias = layer.bias.as_ref().expect("a bias").val().into_dispatch();
     let x = x.into_dispatch();
     match x.autodiff {
@@ -61,9 +71,6 @@ thread_local! {
     static FUSED_FORWARDS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
 }
 
-/// Threshold of `m n k` from which flex lets `gemm` use the thread pool (flex's rule).
-const PARALLEL_THRESHOLD: usize = 192 * 192 * 192;
-
 /// `tanh(x W + b)` and, if `with_slope`, the slopes `1 - tanh^2`.
 pub(super) fn forward(
     x: &FlexTensor,
@@ -73,45 +80,8 @@ pub(super) fn forward(
 ) -> (FlexTensor, Option<FlexTensor>) {
     #[cfg(test)]
     FUSED_FORWARDS.with(|c| c.set(c.get() + 1));
-    let (xl, wl) = (x.layout(), weight.layout());
-    let (m, k, n) = (xl.shape()[0], xl.shape()[1], wl.shape()[1]);
-    let (x_rs, x_cs) = (xl.strides()[0], xl.strides()[1]);
-    let (w_rs, w_cs) = (wl.strides()[0], wl.strides()[1]);
-    let x_data: &[f32] = x.storage();
-    let w_data: &[f32] = weight.storage();
-    let mut z = Vec::<f32>::with_capacity(m * n);
-    let parallelism = if m.saturating_mul(n).saturating_mul(k) >= PARALLEL_THRESHOLD {
-        gemm::Parallelism::Rayon(0)
-    } else {
-        gemm::Parallelism::None
-    };
-    // SAFETY: the pointers and strides describe `x` ([m, k]) and `weight` ([k, n]) within
-    // their buffers, as flex's own matmul passes them; `z` has room for the [m, n] result,
-    // which gemm writes in full without reading it (`read_dst` false).
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            z.as_mut_ptr(),
-            1,
-            n as isize,
-            false,
-            x_data.as_ptr().add(xl.start_offset()),
-            x_cs,
-            x_rs,
-            w_data.as_ptr().add(wl.start_offset()),
-            w_cs,
-            w_rs,
-            0.0,
-            1.0,
-            false,
-            false,
-            false,
-            parallelism,
-        );
-        z.set_len(m * n);
-    }
+    let (m, n) = (x.layout().shape()[0], weight.layout().shape()[1]);
+    let mut z = super::gemm::matmul_values(x, weight);
     let bias_values: Vec<f32>;
     let bias: &[f32] = if bias.layout().is_contiguous() && bias.layout().start_offset() == 0 {
         &bias.storage::<f32>()[..n]
@@ -144,11 +114,11 @@ impl Backward<Flex, 3> for LinearTanhBackward {
         let grad = Flex::float_mul(grads.consume::<Flex>(&ops.node), slope);
         if let Some(node) = node_x {
             let weight = weight.expect("the weight, kept for x's gradient");
-            grads.register::<Flex>(node.id, Flex::linear_x_backward(weight, grad.clone()));
+            grads.register::<Flex>(node.id, super::gemm::linear_x_backward(weight, &grad));
         }
         if let Some(node) = node_weight {
             let x = x.expect("x, kept for the weight's gradient");
-            grads.register::<Flex>(node.id, Flex::linear_weight_backward(x, grad.clone()));
+            grads.register::<Flex>(node.id, super::gemm::linear_weight_backward(x, &grad));
         }
         if let Some(node) = node_bias {
             grads.register::<Flex>(node.id, Flex::linear_bias_backward(grad));
@@ -218,7 +188,8 @@ mod tests {
     /// Forward values and the gradients of x, W and b, against Burn's `Linear` followed by
     /// `fast_tanh`, on the autodiff device and off it: every bit the same. The shapes cover a
     /// minibatch, a full batch (where gemm may use the thread pool), a remainder after the
-    /// tanh kernel's blocks, an input that needs no gradient, and an empty batch.
+    /// tanh kernel's blocks, an input that needs no gradient (also one without autodiff), and
+    /// an empty batch.
     #[test]
     fn fused_layers_are_bit_identical_to_linear_then_tanh() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -251,6 +222,11 @@ mod tests {
                 "forward {batch}x{d_in}x{d_out}"
             );
             let g_fused = (fused * r.clone()).sum().backward();
+            // An input without autodiff (PPO's minibatches) meets the layer as a constant.
+            let g_inner = (!x_tracked).then(|| {
+                let y = linear_tanh(&layer, x.clone().inner());
+                (y * r.clone()).sum().backward()
+            });
             let g_plain = (plain * r).sum().backward();
             let grad =
                 |g: &burn::tensor::Gradients, t: &Tensor<2>| bits(t.grad(g).expect("a gradient"));
@@ -266,6 +242,12 @@ mod tests {
                 assert_eq!(grad(&g_fused, &x), grad(&g_plain, &x), "input gradient");
             } else {
                 assert!(x.grad(&g_fused).is_none());
+                let g_inner = g_inner.expect("an input without autodiff");
+                assert_eq!(
+                    grad(&g_inner, &w),
+                    grad(&g_plain, &w),
+                    "weight, constant input"
+                );
             }
             // Off the autodiff device (a policy acting, evaluation).
             let valid = layer.valid();

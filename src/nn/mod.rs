@@ -7,14 +7,17 @@
 //! networks on every backend.
 
 mod actor;
+pub(crate) mod backprop;
 mod critic;
 mod dense;
 mod distribution;
 pub(crate) mod flex;
+mod gemm;
 mod init;
 mod mlp;
+pub(crate) mod policy_grad;
 mod tanh;
-mod value_grad;
+pub(crate) mod value_grad;
 
 pub use actor::{Actor, ActorConfig, PolicyOutput};
 pub use critic::{Critic, CriticConfig};
@@ -23,5 +26,8 @@ pub use distribution::{
 };
 pub use init::orthogonal;
 pub use mlp::Mlp;
+pub use policy_grad::{
+    PolicyGrads, SurrogateGrads, clipped_surrogate_and_grads, vanilla_pg_and_grads,
+};
 pub use tanh::tanh as fast_tanh;
 pub use value_grad::value_loss_and_grads;
