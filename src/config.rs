@@ -378,7 +378,7 @@ impl TrainConfig {
             let batch = self.batch_size();
             let smallest = match &self.algo {
                 Algo::Vpg(_) => batch,
-                Algo::Ppo(p) if batch % p.minibatch_size == 0 => p.minibatch_size,
+                Algo::Ppo(p) if batch.is_multiple_of(p.minibatch_size) => p.minibatch_size,
                 Algo::Ppo(p) => (batch % p.minibatch_size).min(p.minibatch_size),
             };
             if smallest < 2 {

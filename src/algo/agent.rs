@@ -159,23 +159,9 @@ impl Agent {
     }
 }
 
-/// One step of `network` (named `name` in errors): gradients from `grads`, clipped to global
+/// One step of `network` (named `name` in errors): the gradients `params`, clipped to global
 /// norm `max_norm`, then Adam at `lr`; returns the norm before clipping, or an error (and no
 /// step) when it is not finite.
-fn clipped_adam_step<M: burn::module::Module>(
-    network: &mut M,
-    optim: &mut ModuleOptimizer,
-    lr: f64,
-    max_norm: f64,
-    grads: &mut Gradients,
-    name: &'static str,
-    during: impl FnOnce() -> String,
-) -> Result<f64, NonFinite> {
-    let params = GradientsParams::from_module(grads, &*network);
-    adam_step(network, optim, lr, max_norm, params, name, during)
-}
-
-/// [`clipped_adam_step`] with the gradients taken out already.
 fn adam_step<M: burn::module::Module>(
     network: &mut M,
     optim: &mut ModuleOptimizer,
@@ -256,8 +242,27 @@ impl ActorLearner<'_> {
         grads: &mut Gradients,
         during: impl FnOnce() -> String,
     ) -> Result<f64, NonFinite> {
+        let params = GradientsParams::from_module(grads, &*self.actor);
+        self.step_params(params, during)
+    }
+
+    /// [`ActorLearner::step`] with the gradients taken out of the graph already (as
+    /// [`crate::nn::clipped_surrogate_and_grads`] and [`crate::nn::vanilla_pg_and_grads`] give
+    /// them).
+    pub fn step_params(
+        &mut self,
+        params: GradientsParams,
+        during: impl FnOnce() -> String,
+    ) -> Result<f64, NonFinite> {
         let (lr, max_norm) = (self.lr, self.max_grad_norm);
-        clipped_adam_step(self.actor, self.optim, lr, max_norm, grads, "actor", during)
+        adam_step(
+            self.actor, self.optim, lr, max_norm, params, "actor", during,
+        )
+    }
+
+    /// The weight of the entropy bonus in the policy loss (0: none).
+    pub fn entropy_coef(&self) -> f64 {
+        self.entropy_coef
     }
 }
 

@@ -22,6 +22,8 @@ pub use agent::{
 };
 pub use clip::clip_grad_norm;
 pub use ppo::Ppo;
+#[cfg(test)]
+pub(crate) use ppo::clipped_surrogate;
 pub use vpg::Vpg;
 
 use rand_chacha::ChaCha8Rng;

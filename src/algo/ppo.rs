@@ -1,4 +1,4 @@
-use burn::tensor::{Device, Int, Tensor, TensorData};
+use burn::tensor::{Device, Tensor, TensorData};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -8,7 +8,9 @@ use super::{
     ActorLearner, ActorStats, Batch, CriticLearner, CriticStats, NonFinite, PolicyUpdate,
     UpdatePlan, ratio_stats,
 };
+use crate::nn::{PolicyOutput, SurrogateGrads, clipped_surrogate_and_grads};
 use crate::tensor::to_f32s;
+use burn::optim::GradientsParams;
 
 /// Proximal policy optimisation with the clipped surrogate objective, as the paper's baseline.
 ///
@@ -63,12 +65,11 @@ impl Ppo {
 }
 
 impl Ppo {
-    /// The minibatches of `plan`: `(epoch, minibatch, indices as a tensor)`.
+    /// The minibatches of `plan`: `(epoch, minibatch, the rows it takes)`.
     fn minibatches<'p>(
         &'p self,
         plan: &'p UpdatePlan,
-        device: &'p Device,
-    ) -> impl Iterator<Item = (usize, usize, Tensor<1, Int>)> + 'p {
+    ) -> impl Iterator<Item = (usize, usize, &'p [i64])> + 'p {
         plan.orders
             .iter()
             .enumerate()
@@ -76,13 +77,7 @@ impl Ppo {
                 order
                     .chunks(self.minibatch_size)
                     .enumerate()
-                    .map(move |(m, chunk)| {
-                        let idx = Tensor::<1, Int>::from_data(
-                            TensorData::new(chunk.to_vec(), [chunk.len()]),
-                            device,
-                        );
-                        (epoch, m, idx)
-                    })
+                    .map(move |(m, rows)| (epoch, m, rows))
             })
     }
 
@@ -96,6 +91,99 @@ impl Ppo {
             self.epochs
         )
     }
+}
+
+/// A batch's tensor as rows of values on the host, from which minibatches are gathered:
+/// copying 64 rows there and making a tensor of them takes a third of the time of a `select`
+/// on the (autodiff) device, and gives the same values.
+struct HostRows {
+    values: Vec<f32>,
+    /// Values per row.
+    width: usize,
+}
+
+impl HostRows {
+    /// The values of `t` (`[rows, ...]`), row by row.
+    fn of<const D: usize>(t: Tensor<D>) -> Self {
+        let rows = t.dims()[0];
+        let values = to_f32s(t);
+        Self {
+            width: values.len() / rows.max(1),
+            values,
+        }
+    }
+
+    /// A tensor of `rows`, `[rows, width]` for `D = 2` and `[rows]` for `D = 1`.
+    fn gather<const D: usize>(&self, rows: &[i64], device: &Device) -> Tensor<D> {
+        let w = self.width;
+        let mut out = Vec::with_capacity(rows.len() * w);
+        for r in rows {
+            let r = *r as usize;
+            out.extend_from_slice(&self.values[r * w..(r + 1) * w]);
+        }
+        let dims: Vec<usize> = if D == 1 {
+            vec![rows.len()]
+        } else {
+            vec![rows.len(), w]
+        };
+        Tensor::from_data(TensorData::new(out, dims), device)
+    }
+}
+
+/// The device minibatches are made on: the batch's without autodiff. The steps treat them as
+/// constants either way, and tensors made on an autodiff device take the autodiff graph's
+/// global lock, which made the actor's and the critic's steps on two threads wait for each
+/// other (`cargo bench --bench ppo_update`: 72 ms for each half at once, 64 and 58 ms without).
+fn minibatch_device(batch: &Batch) -> Device {
+    batch.obs.device().inner()
+}
+
+/// The loss of one minibatch and its gradient: on flex from
+/// [`crate::nn::clipped_surrogate_and_grads`] (the same bits as autodiff, without its graph),
+/// elsewhere through `loss.backward()` of [`clipped_surrogate`].
+fn surrogate_step(
+    learner: &ActorLearner<'_>,
+    obs: Tensor<2>,
+    actions: Tensor<2>,
+    adv: Tensor<1>,
+    old: Tensor<1>,
+    eps: f64,
+) -> SurrogateGrads {
+    let actor = &*learner.actor;
+    let coef = learner.entropy_coef();
+    if let Some(step) = clipped_surrogate_and_grads(actor, &obs, &actions, &adv, &old, eps, coef) {
+        return step;
+    }
+    let dist = actor.forward(obs);
+    let (pg_loss, log_ratio) = clipped_surrogate(&dist, actions, adv, old, eps);
+    let loss = learner.with_entropy_bonus(pg_loss.clone(), &dist);
+    let grads = GradientsParams::from_grads(loss.backward(), actor);
+    let loss = scalar(loss);
+    SurrogateGrads {
+        loss,
+        policy_loss: learner.policy_loss_of(loss, pg_loss),
+        log_ratio: to_f32s(log_ratio.detach()),
+        grads,
+    }
+}
+
+/// PPO's clipped surrogate `-mean(min(r A, clip(r, 1 - eps, 1 + eps) A))` of `dist` for
+/// `actions`, with `r = exp(log_ratio)` against `old_log_prob`: the loss and the log ratios.
+///
+/// # Shapes
+/// `actions: [batch, act]`, `advantages`, `old_log_prob: [batch]` -> `([1], [batch])`.
+pub(crate) fn clipped_surrogate(
+    dist: &PolicyOutput,
+    actions: Tensor<2>,
+    advantages: Tensor<1>,
+    old_log_prob: Tensor<1>,
+    eps: f64,
+) -> (Tensor<1>, Tensor<1>) {
+    let log_ratio = dist.log_prob(actions) - old_log_prob;
+    let ratio = log_ratio.clone().exp();
+    let unclipped = ratio.clone() * advantages.clone();
+    let clipped = ratio.clamp(1.0 - eps, 1.0 + eps) * advantages;
+    (unclipped.min_pair(clipped).mean().neg(), log_ratio)
 }
 
 impl PolicyUpdate for Ppo {
@@ -118,7 +206,7 @@ impl PolicyUpdate for Ppo {
         batch: &Batch,
         plan: &UpdatePlan,
     ) -> Result<ActorStats, NonFinite> {
-        let device = batch.obs.device();
+        let device = minibatch_device(batch);
         let old_dist = learner.actor.forward(batch.obs.clone());
         let old_log_prob = old_dist.log_prob(batch.actions.clone()).detach();
         let entropy = scalar(old_dist.mean_entropy().detach());
@@ -127,27 +215,21 @@ impl PolicyUpdate for Ppo {
         let (mut policy_loss, mut kl, mut clipped, mut p_norm) = (0.0, 0.0, 0.0, 0.0);
         let (mut ratio_max, mut ratio_min) = (f64::NEG_INFINITY, f64::INFINITY);
         let mut minibatches = 0usize;
-        for (epoch, m, idx) in self.minibatches(plan, &device) {
+        let [obs, actions] = [&batch.obs, &batch.actions].map(|t| HostRows::of(t.clone()));
+        let [advantages, old_log_prob] =
+            [&batch.advantages, &old_log_prob].map(|t| HostRows::of(t.clone()));
+        for (epoch, m, rows) in self.minibatches(plan) {
             let during = || self.during(batch.len, epoch, m);
-            let obs = batch.obs.clone().select(0, idx.clone());
-            let actions = batch.actions.clone().select(0, idx.clone());
-            let adv = learner.policy_advantages(batch.advantages.clone().select(0, idx.clone()));
-            let old = old_log_prob.clone().select(0, idx);
+            let obs = obs.gather::<2>(rows, &device);
+            let actions = actions.gather::<2>(rows, &device);
+            let adv = learner.policy_advantages(advantages.gather::<1>(rows, &device));
+            let old = old_log_prob.gather::<1>(rows, &device);
 
-            let dist = learner.actor.forward(obs);
-            let log_ratio = dist.log_prob(actions) - old;
-            let ratio = log_ratio.clone().exp();
-            let unclipped = ratio.clone() * adv.clone();
-            let clipped_obj = ratio.clone().clamp(1.0 - eps, 1.0 + eps) * adv;
-            let pg_loss = unclipped.min_pair(clipped_obj).mean().neg();
-            let loss = learner.with_entropy_bonus(pg_loss.clone(), &dist);
-            let mut grads = loss.backward();
-            let loss = finite(scalar(loss), "actor", "loss", during)?;
-            let pg = learner.policy_loss_of(loss, pg_loss);
-            p_norm += learner.step(&mut grads, during)?;
-
-            policy_loss += pg;
-            let log_ratio = to_f32s(log_ratio.detach());
+            let step = surrogate_step(learner, obs, actions, adv, old, eps);
+            finite(step.loss, "actor", "loss", during)?;
+            p_norm += learner.step_params(step.grads, during)?;
+            policy_loss += step.policy_loss;
+            let log_ratio = step.log_ratio;
             let (mx, mn, k) = ratio_stats(&log_ratio);
             ratio_max = ratio_max.max(mx);
             ratio_min = ratio_min.min(mn);
@@ -179,14 +261,18 @@ impl PolicyUpdate for Ppo {
         batch: &Batch,
         plan: &UpdatePlan,
     ) -> Result<CriticStats, NonFinite> {
-        let device = batch.obs.device();
+        let device = minibatch_device(batch);
         let value_loss_before =
             learner.batch_value_loss(batch, || "the start of the update".into())?;
         let (mut v_norm, mut minibatches) = (0.0, 0usize);
-        for (epoch, m, idx) in self.minibatches(plan, &device) {
+        let (obs, returns) = (
+            HostRows::of(batch.obs.clone()),
+            HostRows::of(batch.returns.clone()),
+        );
+        for (epoch, m, rows) in self.minibatches(plan) {
             let during = || self.during(batch.len, epoch, m);
-            let obs = batch.obs.clone().select(0, idx.clone());
-            let returns = batch.returns.clone().select(0, idx);
+            let obs = obs.gather::<2>(rows, &device);
+            let returns = returns.gather::<1>(rows, &device);
             v_norm += learner.value_step(obs, returns, during)?.1;
             minibatches += 1;
         }

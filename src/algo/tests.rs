@@ -327,3 +327,53 @@ fn a_full_batch_ppo_epoch_takes_one_actor_and_one_critic_step() {
     assert!(actor_output(&twice) != actor_output(&ppo_agent));
     assert!(critic_output(&twice) != critic_output(&ppo_agent));
 }
+
+/// The actor's and the critic's steps on the own gradients (counted per thread) while
+/// `algo` updates a Gaussian agent on flex once.
+fn own_steps_of_an_update(algo: &impl PolicyUpdate) -> (usize, usize) {
+    let count = || {
+        (
+            crate::nn::policy_grad::OWN_STEPS.with(|c| c.get()),
+            crate::nn::value_grad::OWN_STEPS.with(|c| c.get()),
+        )
+    };
+    let (actor_before, critic_before) = count();
+    algo.update(
+        &mut agent(7),
+        &batch(&[0.7, -1.3, 2.1, -0.4]),
+        &mut rand_chacha::ChaCha8Rng::seed_from_u64(1),
+    )
+    .unwrap();
+    let (actor_after, critic_after) = count();
+    (actor_after - actor_before, critic_after - critic_before)
+}
+
+/// On flex, every one of PPO's minibatch steps of a Gaussian policy takes the own gradients
+/// (`nn::clipped_surrogate_and_grads`, `nn::value_loss_and_grads`), on the minibatches as the
+/// update makes them; the results are the autodiff path's bits, so only this shows it.
+#[test]
+fn ppo_minibatch_steps_take_the_own_gradients_on_flex() {
+    let ppo = Ppo {
+        epochs: 3,
+        minibatch_size: 2,
+        clip_epsilon: 0.2,
+    };
+    // 3 epochs of 2 minibatches each, for the actor and for the critic.
+    assert_eq!(
+        own_steps_of_an_update(&ppo),
+        (6, 6),
+        "(actor, critic) own-gradient steps"
+    );
+}
+
+/// On flex, VPG's policy step of a Gaussian policy takes the own gradient
+/// (`nn::vanilla_pg_and_grads`) and each of its value steps `nn::value_loss_and_grads`.
+#[test]
+fn vpg_steps_take_the_own_gradients_on_flex() {
+    let vpg = Vpg { value_steps: 4 };
+    assert_eq!(
+        own_steps_of_an_update(&vpg),
+        (1, 4),
+        "(actor, critic) own-gradient steps"
+    );
+}

@@ -1,3 +1,6 @@
+use burn::module::Module;
+use burn::optim::GradientsParams;
+use burn::tensor::Tensor;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -6,6 +9,7 @@ use super::{
     ActorLearner, ActorStats, Batch, CriticLearner, CriticStats, NonFinite, PolicyUpdate,
     UpdatePlan, ratio_stats,
 };
+use crate::nn::{PolicyGrads, gaussian_entropy, vanilla_pg_and_grads};
 use crate::tensor::to_f32s;
 
 /// Vanilla policy gradient with `value_steps` full-batch critic steps per iteration
@@ -53,26 +57,26 @@ impl PolicyUpdate for Vpg {
         batch: &Batch,
         _plan: &UpdatePlan,
     ) -> Result<ActorStats, NonFinite> {
-        let dist = learner.actor.forward(batch.obs.clone());
-        let log_prob = dist.log_prob(batch.actions.clone());
-        let entropy = scalar(dist.mean_entropy().detach());
         let advantages = learner.policy_advantages(batch.advantages.clone());
-        let pg_loss = (log_prob.clone() * advantages).mean().neg();
-        let loss = learner.with_entropy_bonus(pg_loss.clone(), &dist);
-        let mut grads = loss.backward();
+        let (step, entropy) = policy_gradient(learner, batch, advantages);
         let during = || "the policy step".to_string();
-        let loss = finite(scalar(loss), "actor", "loss", during)?;
-        let policy_loss = learner.policy_loss_of(loss, pg_loss);
-        let policy_grad_norm = learner.step(&mut grads, during)?;
+        finite(step.loss, "actor", "loss", during)?;
+        let policy_grad_norm = learner.step_params(step.grads, during)?;
 
+        // The log-densities under the stepped policy, without the graph (no gradient needed).
         let new_log_prob = learner
             .actor
-            .forward(batch.obs.clone())
-            .log_prob(batch.actions.clone());
-        let (ratio_max, ratio_min, approx_kl) =
-            ratio_stats(&to_f32s(new_log_prob.detach() - log_prob.detach()));
+            .valid()
+            .forward(batch.obs.clone().inner())
+            .log_prob(batch.actions.clone().inner());
+        let log_ratio: Vec<f32> = to_f32s(new_log_prob)
+            .iter()
+            .zip(&step.log_prob)
+            .map(|(new, old)| new - old)
+            .collect();
+        let (ratio_max, ratio_min, approx_kl) = ratio_stats(&log_ratio);
         Ok(ActorStats {
-            policy_loss,
+            policy_loss: step.policy_loss,
             entropy,
             approx_kl,
             ratio_max,
@@ -109,4 +113,34 @@ impl PolicyUpdate for Vpg {
             value_grad_norm: value_grad_norm / k_total as f64,
         })
     }
+}
+
+/// The policy step's loss and gradient, with the log-densities and the mean entropy before
+/// the step: for a Gaussian policy on flex from [`crate::nn::vanilla_pg_and_grads`] (the same
+/// bits as autodiff, without its graph), elsewhere through `loss.backward()`.
+fn policy_gradient(
+    learner: &ActorLearner<'_>,
+    batch: &Batch,
+    advantages: Tensor<1>,
+) -> (PolicyGrads, f64) {
+    let actor = &*learner.actor;
+    let coef = learner.entropy_coef();
+    if let Some(step) = vanilla_pg_and_grads(actor, &batch.obs, &batch.actions, &advantages, coef) {
+        let log_std = actor.log_std.as_ref().expect("a Gaussian policy").val();
+        return (step, scalar(gaussian_entropy(log_std).detach()));
+    }
+    let dist = actor.forward(batch.obs.clone());
+    let log_prob = dist.log_prob(batch.actions.clone());
+    let entropy = scalar(dist.mean_entropy().detach());
+    let pg_loss = (log_prob.clone() * advantages).mean().neg();
+    let loss = learner.with_entropy_bonus(pg_loss.clone(), &dist);
+    let grads = GradientsParams::from_grads(loss.backward(), actor);
+    let loss = scalar(loss);
+    let step = PolicyGrads {
+        loss,
+        policy_loss: learner.policy_loss_of(loss, pg_loss),
+        log_prob: to_f32s(log_prob.detach()),
+        grads,
+    };
+    (step, entropy)
 }
