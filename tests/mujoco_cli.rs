@@ -196,6 +196,34 @@ fn killed_run_resumes_exactly(env: &str) {
     }
 }
 
+/// `critic bench` on Hopper measures the native env, the adapter and the plain Python loop, and
+/// runs every line but the adapter's without the MuJoCo timer callback that stepping
+/// Gymnasium's envs through Python leaves set in the process (which slows every native step),
+/// and says so.
+#[test]
+fn bench_keeps_pythons_mujoco_timer_out_of_the_native_lines() {
+    let output = Command::new(env!("CARGO_BIN_EXE_critic"))
+        .args(["bench", "--env", "Hopper", "--value-steps", "2"])
+        .args(["--rounds", "1", "--iterations", "1", "--env-batches", "1"])
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr),
+    );
+    assert!(output.status.success(), "{stderr}");
+    for line in [
+        "| raw env: Hopper-v5 native, 1 thread |",
+        "| raw env: Hopper-v5 Gymnasium adapter |",
+        "| raw env: plain Python loop (16 envs) |",
+        "| end to end, env_threads 0, overlap true |",
+        "MuJoCo's timer callback, which the Gymnasium envs stepped through Python leave set, \
+         was off for every line but the adapter's",
+    ] {
+        assert!(stdout.contains(line), "{line} missing from\n{stdout}");
+    }
+}
+
 /// The native env runs no Python: a bad `--python-venv` does not matter to it.
 #[test]
 fn native_hopper_needs_no_python() {

@@ -129,6 +129,59 @@ run(steps)
 print(n * steps / (time.perf_counter() - t))
 "#;
 
+/// MuJoCo's timer callback, which stepping Gymnasium's MuJoCo envs leaves set in this process
+/// (`critic::envs::mujoco::TimerCallback`): kept out while the lines that run natively run, as
+/// in a training process on native envs (which never starts Python), and put back in for the
+/// adapter's line.
+struct PythonTimer {
+    #[cfg(feature = "mujoco")]
+    saved: Option<critic::envs::mujoco::TimerCallback>,
+    /// Whether the callback was set when it was first taken out, before any line.
+    #[cfg(feature = "mujoco")]
+    set_before_lines: bool,
+}
+
+impl PythonTimer {
+    /// Takes the callback out (once the adapter's envs are made and reset).
+    fn take_out() -> Self {
+        // SAFETY: no env steps between the bench's lines.
+        #[cfg(feature = "mujoco")]
+        let saved = unsafe { critic::envs::mujoco::TimerCallback::take() };
+        Self {
+            #[cfg(feature = "mujoco")]
+            set_before_lines: saved.was_set(),
+            #[cfg(feature = "mujoco")]
+            saved: Some(saved),
+        }
+    }
+
+    /// Whether a callback was set (by the adapter's envs) and was kept out before the first
+    /// line and after each of the adapter's.
+    fn kept_out(&self) -> bool {
+        #[cfg(feature = "mujoco")]
+        let kept = self.set_before_lines && self.saved.as_ref().is_some_and(|t| t.was_set());
+        #[cfg(not(feature = "mujoco"))]
+        let kept = false;
+        kept
+    }
+
+    /// Runs `f`, the adapter's line, with the callback in, then takes it out again.
+    fn with_callback<T>(&mut self, f: impl FnOnce() -> T) -> T {
+        #[cfg(feature = "mujoco")]
+        if let Some(saved) = self.saved.take() {
+            // SAFETY: no env steps between the bench's lines.
+            unsafe { saved.restore() };
+        }
+        let out = f();
+        #[cfg(feature = "mujoco")]
+        {
+            // SAFETY: as above.
+            self.saved = Some(unsafe { critic::envs::mujoco::TimerCallback::take() });
+        }
+        out
+    }
+}
+
 fn python_loop_rate(python: &std::path::Path, id: &str, n: usize, steps: usize) -> Result<f64> {
     let out = std::process::Command::new(python)
         .args(["-c", PYTHON_LOOP, id, &n.to_string(), &steps.to_string()])
@@ -248,6 +301,7 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
     {
         envs.reset(1)?;
     }
+    let mut python_timer = PythonTimer::take_out();
     // The sequential trainer (one env thread, no overlap) gives the clean split of an
     // iteration into rollout and update; the configured one the end-to-end speed.
     let sequential_config = TrainConfig {
@@ -322,9 +376,8 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
                 .push(raw_rate(envs, vector_steps, &mut rng)?);
         }
         if let Some(envs) = &mut adapter {
-            adapter_line
-                .rates
-                .push(raw_rate(envs, vector_steps, &mut rng)?);
+            let rate = python_timer.with_callback(|| raw_rate(envs, vector_steps, &mut rng))?;
+            adapter_line.rates.push(rate);
         }
         if let Some(python) = &python
             && (mujoco_task || kind == EnvKind::Gymnasium)
@@ -388,5 +441,13 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
         cores as f64 * batch as f64 / core_s,
         batch as f64 / core_s
     );
+    if python_timer.kept_out() {
+        println!("{TIMER_NOTE}");
+    }
     Ok(())
 }
+
+/// What the bench says when the adapter's envs left MuJoCo's timer callback set.
+const TIMER_NOTE: &str = "MuJoCo's timer callback, which the Gymnasium envs stepped through \
+    Python leave set, was off for every line but the adapter's, as in a training run on native \
+    envs (no Python)";

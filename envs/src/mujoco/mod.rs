@@ -82,6 +82,46 @@ pub fn assets_dir() -> Result<PathBuf, String> {
     }
 }
 
+/// MuJoCo's global timer callback (`mjcb_time`), taken out of the process for a while.
+///
+/// While it is set, every `mj_step` of the process reads the clock for its profiling timers
+/// (`mjData.timer`), native envs' steps included. Gymnasium's MuJoCo envs, stepped through
+/// Python, leave one set, so in a process that has used the Gymnasium adapter (`gym:Hopper-v5`)
+/// a native step costs more than in a training run on native envs, which never starts Python
+/// (`critic bench` on Hopper-v5: 9,500 against 11,200 env steps/s on one thread). `critic
+/// bench` takes it out for the lines that run natively and puts it back for the adapter's. The
+/// timers are diagnostics only: the physics are the same with or without them.
+pub struct TimerCallback(mujoco_rs::mujoco_c::mjfTime);
+
+impl TimerCallback {
+    /// Takes the callback out: none is set afterwards. The value puts it back.
+    ///
+    /// # Safety
+    /// No MuJoCo env of the process may be stepping (MuJoCo reads the callback during steps).
+    pub unsafe fn take() -> Self {
+        // SAFETY: no step reads it meanwhile (the caller's promise).
+        unsafe {
+            let callback = mujoco_rs::mujoco_c::mjcb_time;
+            mujoco_rs::mujoco_c::mjcb_time = None;
+            Self(callback)
+        }
+    }
+
+    /// Whether a callback was set when it was taken.
+    pub fn was_set(&self) -> bool {
+        self.0.is_some()
+    }
+
+    /// Puts the callback back.
+    ///
+    /// # Safety
+    /// As for [`TimerCallback::take`].
+    pub unsafe fn restore(self) {
+        // SAFETY: no step reads it meanwhile (the caller's promise).
+        unsafe { mujoco_rs::mujoco_c::mjcb_time = self.0 };
+    }
+}
+
 /// The path of the libmujoco shared library loaded into this process.
 fn loaded_libmujoco() -> Result<PathBuf, String> {
     let symbol = mujoco_rs::mujoco_c::mj_version as *const std::ffi::c_void;
