@@ -6,6 +6,8 @@
 //!   training takes it (`CriticLearner::value_step`: critic's own gradient on flex);
 //! - `value_step_autodiff`: the same step with the gradient from `loss.backward()`;
 //! - `value_steps_50`: the 50 value steps of one update;
+//! - `policy_step`: the update's one policy step (loss, gradient, clipping, Adam, and the
+//!   diagnostics' forward under the stepped policy);
 //! - `update_k50`: a whole VPG-50 update (50 value steps, one policy step, diagnostics).
 //! - `critic_forward`: the critic's forward pass alone, for the forward/backward split.
 
@@ -68,6 +70,13 @@ fn bench(c: &mut Criterion) {
         })
     });
     let vpg = Vpg { value_steps: 50 };
+    let plan = vpg.plan(BATCH, &mut rng);
+    group.bench_function("policy_step", |b| {
+        b.iter(|| {
+            let (mut learner, _) = agent.split();
+            vpg.update_actor(&mut learner, &batch, &plan).unwrap()
+        })
+    });
     group.bench_function("update_k50", |b| {
         b.iter(|| vpg.update(&mut agent, &batch, &mut rng).unwrap())
     });
