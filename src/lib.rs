@@ -43,6 +43,7 @@ pub mod eval;
 #[doc(hidden)]
 pub mod fault;
 pub mod logger;
+pub mod memory;
 pub mod nn;
 pub mod plot;
 pub mod policy;

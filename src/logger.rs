@@ -13,7 +13,7 @@ use crate::error::TrainError;
 use crate::trainer::IterationStats;
 
 /// The CSV header, in column order.
-pub const COLUMNS: [&str; 23] = [
+pub const COLUMNS: [&str; 24] = [
     "iteration",
     "env_steps",
     "episodes",
@@ -37,15 +37,21 @@ pub const COLUMNS: [&str; 23] = [
     "rollout_seconds",
     "update_seconds",
     "wall_seconds",
+    "resident_mb",
 ];
 
-/// Columns that hold timings, which differ between otherwise identical runs.
-pub const TIMING_COLUMNS: [&str; 4] = [
+/// Columns that hold timings and memory, which differ between otherwise identical runs.
+pub const TIMING_COLUMNS: [&str; 5] = [
     "steps_per_second",
     "rollout_seconds",
     "update_seconds",
     "wall_seconds",
+    "resident_mb",
 ];
+
+/// The columns of a `progress.csv` written before `resident_mb` was added: [`COLUMNS`] but
+/// its last. [`CsvLogger::resume`] takes such a file and gives its rows an empty last field.
+const COLUMNS_BEFORE_RESIDENT_MB: usize = 23;
 
 /// Writes `progress.csv`.
 pub struct CsvLogger {
@@ -90,9 +96,14 @@ impl CsvLogger {
         let header = COLUMNS.join(",");
         let mut kept = vec![header.clone()];
         let mut lines = text.split_inclusive('\n');
+        // A file from before the `resident_mb` column: its rows get an empty one.
+        let mut missing = "";
         match lines.next() {
             None => {}
             Some(first) if first.trim_end() == header => {}
+            Some(first) if first.trim_end() == COLUMNS[..COLUMNS_BEFORE_RESIDENT_MB].join(",") => {
+                missing = ",";
+            }
             Some(first) => {
                 return Err(TrainError::Io(format!(
                     "{} has the header `{}`, not critic's columns; it was not written by this \
@@ -106,9 +117,10 @@ impl CsvLogger {
             let Some(row) = line.strip_suffix('\n') else {
                 break; // cut short
             };
+            let row = format!("{row}{missing}");
             let fields = row.split(',').count();
             match row.split(',').next().and_then(|f| f.parse::<u64>().ok()) {
-                Some(i) if i <= iteration && fields == COLUMNS.len() => kept.push(row.to_string()),
+                Some(i) if i <= iteration && fields == COLUMNS.len() => kept.push(row),
                 _ => break,
             }
         }
@@ -183,6 +195,9 @@ pub fn row(s: &IterationStats, wall_seconds: f64) -> Vec<String> {
         format!("{:.4}", s.rollout_seconds),
         format!("{:.4}", s.update_seconds),
         format!("{wall_seconds:.2}"),
+        s.resident_bytes
+            .map(|b| format!("{:.1}", crate::memory::mib(b)))
+            .unwrap_or_default(),
     ];
     debug_assert_eq!(fields.len(), COLUMNS.len());
     fields.to_vec()
@@ -243,4 +258,33 @@ pub fn comparable_rows(path: &Path) -> Result<Vec<String>, TrainError> {
                 .join(",")
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_progress_csv_from_before_the_memory_column_resumes_with_it_empty() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(crate::run::PROGRESS_FILE);
+        let old_header = COLUMNS[..COLUMNS_BEFORE_RESIDENT_MB].join(",");
+        let row = |i: u64| {
+            let mut fields = vec![i.to_string(), (i * 100).to_string()];
+            fields.resize(COLUMNS_BEFORE_RESIDENT_MB, "1".into());
+            fields.join(",")
+        };
+        let text = format!("{old_header}\n{}\n{}\n{}\n", row(1), row(2), row(3));
+        std::fs::write(&path, text).unwrap();
+        let (logger, kept) = CsvLogger::resume(&path, 2).unwrap();
+        drop(logger);
+        assert_eq!(kept, 2);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], COLUMNS.join(","));
+        assert_eq!(lines[1], format!("{},", row(1)));
+        assert_eq!(lines[2], format!("{},", row(2)));
+        assert_eq!(lines.len(), 3);
+        assert_eq!(read_column(&path, "resident_mb").unwrap(), vec![]);
+    }
 }

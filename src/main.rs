@@ -178,6 +178,7 @@ fn main() -> Result<()> {
     critic::alloc::keep_large_allocations_in_heap();
     match std::env::args().nth(1).as_deref() {
         Some("bench") => return cli::bench::main(std::env::args().skip(2)),
+        Some("bench-memory") => return cli::bench_memory::main(std::env::args().skip(2)),
         Some("sweep") => return cli::sweep::main(std::env::args().skip(2)),
         Some("plot") => return cli::plot::main(std::env::args().skip(2)),
         _ => {}
@@ -253,8 +254,11 @@ fn main() -> Result<()> {
             .eval
             .as_ref()
             .map_or(String::new(), |e| format!("  eval {:.1}", e.mean_return));
+        let memory = stats.resident_bytes.map_or(String::new(), |b| {
+            format!("  {:.0} MiB", critic::memory::mib(b))
+        });
         bar.set_message(format!(
-            "{:.0} steps/s  return {ret}{eval}",
+            "{:.0} steps/s  return {ret}{eval}{memory}",
             stats.steps_per_second
         ));
     };

@@ -77,6 +77,9 @@ pub struct IterationStats {
     /// `overlap`, the critic's steps run while the next rollout is collected, and this
     /// includes that time.
     pub update_seconds: f64,
+    /// The process's resident memory at the end of the iteration, in bytes (`None` where the
+    /// platform cannot tell): see [`crate::memory::resident_bytes`].
+    pub resident_bytes: Option<u64>,
 }
 
 /// What a rollout changes besides the envs and the buffer it fills: the trainer takes it over
@@ -442,6 +445,9 @@ impl Trainer {
                 (actor_stats, critic_stats)
             }
         };
+        // The update's optimizer steps left dead nodes in Burn's autodiff graph; free them
+        // (memory would otherwise grow with every iteration).
+        crate::nn::release_graph(&self.device);
         let update =
             UpdateStats::of_halves(actor_stats, critic_stats).map_err(|e| self.non_finite(e))?;
         let update_seconds = update_start.elapsed().as_secs_f64();
@@ -494,6 +500,7 @@ impl Trainer {
             steps_per_second: self.config.batch_size() as f64 / iteration_seconds,
             rollout_seconds,
             update_seconds,
+            resident_bytes: crate::memory::resident_bytes(),
         })
     }
 

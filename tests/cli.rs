@@ -280,3 +280,43 @@ fn bench_prints_its_table() {
         "{stderr}"
     );
 }
+
+#[test]
+fn bench_memory_prints_a_line_per_run_and_refuses_a_bad_algo() {
+    let (ok, stdout, stderr) = critic(&[
+        "bench-memory",
+        "--env",
+        "Pendulum-v1",
+        "--iterations",
+        "12",
+        "--steady-from",
+        "4",
+        "--algos",
+        "vpg:5,ppo",
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(
+        stdout.contains("| run on Pendulum-v1 | MiB at iteration 4 | MiB at iteration 12 |"),
+        "{stdout}"
+    );
+    for algo in ["vpg:5", "ppo"] {
+        let line = stdout
+            .lines()
+            .find(|l| l.starts_with(&format!("| {algo} |")))
+            .unwrap_or_else(|| panic!("no line for {algo} in\n{stdout}"));
+        let numbers: Vec<f64> = line
+            .split('|')
+            .skip(2)
+            .filter(|f| !f.trim().is_empty())
+            .map(|f| f.trim().parse().unwrap())
+            .collect();
+        // steady, end, growth, peak: resident memory is positive, the peak at least the end.
+        assert_eq!(numbers.len(), 4, "{line}");
+        assert!(
+            numbers[0] > 1.0 && numbers[1] > 1.0 && numbers[3] >= numbers[1],
+            "{line}"
+        );
+    }
+    let (ok, _, stderr) = critic(&["bench-memory", "--env", "Pendulum-v1", "--algos", "a2c"]);
+    assert!(!ok && stderr.contains("`a2c` is neither"), "{stderr}");
+}

@@ -108,6 +108,7 @@ fn untimed(s: &IterationStats) -> IterationStats {
         steps_per_second: 0.0,
         rollout_seconds: 0.0,
         update_seconds: 0.0,
+        resident_bytes: None,
         ..s.clone()
     }
 }

@@ -197,12 +197,15 @@ fn an_external_sigkill_at_a_random_moment_loses_nothing() {
         child.kill().unwrap();
         child.wait().unwrap();
     }
+    // What the SIGKILL left: `running` in status.json and a lock no process holds, which
+    // `--resume` reports as a killed run (the out-of-memory killer leaves the same).
+    assert!(!critic::run::is_locked(&parts));
+    assert!(critic::run::was_killed(&parts));
     let out = critic_cli(&["--resume", p], None);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("killed without a chance to save"), "{err}");
+    assert!(!critic::run::was_killed(&parts));
     assert_same_run(&whole, &parts);
 }
 

@@ -1,3 +1,4 @@
+use burn::module::Module as _;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, OptimizerRecord};
 use burn::tensor::{Device, Gradients, Tensor, TensorData};
 
@@ -186,7 +187,9 @@ fn batch_value_loss(
     batch: &Batch,
     during: impl FnOnce() -> String,
 ) -> Result<f64, NonFinite> {
-    let loss = value_loss(critic, batch.obs.clone(), batch.returns.clone()).detach();
+    // Without the graph (`valid`): no gradient is needed (see `crate::nn::release_graph`).
+    let (obs, returns) = (batch.obs.clone().inner(), batch.returns.clone().inner());
+    let loss = value_loss(&critic.valid(), obs, returns);
     finite(scalar(loss), "critic", "loss", during)
 }
 

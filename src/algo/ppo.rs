@@ -1,3 +1,4 @@
+use burn::module::Module as _;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -207,9 +208,10 @@ impl PolicyUpdate for Ppo {
         plan: &UpdatePlan,
     ) -> Result<ActorStats, NonFinite> {
         let device = minibatch_device(batch);
-        let old_dist = learner.actor.forward(batch.obs.clone());
-        let old_log_prob = old_dist.log_prob(batch.actions.clone()).detach();
-        let entropy = scalar(old_dist.mean_entropy().detach());
+        // Without the graph (`valid`): these need no gradient (see `crate::nn::release_graph`).
+        let old_dist = learner.actor.valid().forward(batch.obs.clone().inner());
+        let old_log_prob = old_dist.log_prob(batch.actions.clone().inner());
+        let entropy = scalar(old_dist.mean_entropy());
 
         let eps = self.clip_epsilon;
         let (mut policy_loss, mut kl, mut clipped, mut p_norm) = (0.0, 0.0, 0.0, 0.0);

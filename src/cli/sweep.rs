@@ -235,8 +235,14 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
         .unwrap_or_else(|| Path::new("sweeps").join(grid.default_folder_name()));
     if args.dry_run {
         for (run, plan) in manifest.runs.iter().zip(&planned) {
-            let state = match todo(&dir.join(&run.dir)) {
+            let run_dir = dir.join(&run.dir);
+            let state = match todo(&run_dir) {
                 Todo::Done => "finished",
+                _ if critic::run::is_locked(&run_dir) => "running (another process trains it)",
+                _ if critic::run::was_killed(&run_dir) => {
+                    "killed (status.json says running but no process holds its lock: SIGKILL \
+                     or the out-of-memory killer), to resume"
+                }
                 Todo::Resume => "to resume",
                 Todo::Start => "to start",
             };
@@ -321,6 +327,16 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
                 break;
             };
             let run = &manifest.runs[index];
+            if critic::run::was_killed(&dir.join(&run.dir)) {
+                say(
+                    &bar,
+                    format!(
+                        "{}: was killed (status.json said running, no process held its lock: \
+                         SIGKILL or the out-of-memory killer); resuming it from its latest checkpoint",
+                        run.name
+                    ),
+                );
+            }
             let child = spawn(&dir, run, resume, args.python_venv.as_deref())?;
             let steps = logged_steps(&dir.join(&run.dir));
             running.push(Running {

@@ -13,6 +13,7 @@ mod dense;
 mod distribution;
 pub(crate) mod flex;
 mod gemm;
+mod graph;
 mod init;
 mod mlp;
 pub(crate) mod policy_grad;
@@ -24,6 +25,7 @@ pub use critic::{Critic, CriticConfig};
 pub use distribution::{
     categorical_entropy, categorical_log_prob, gaussian_entropy, gaussian_log_prob,
 };
+pub use graph::release_graph;
 pub use init::orthogonal;
 pub use mlp::Mlp;
 pub use policy_grad::{

@@ -53,6 +53,30 @@ pub fn read_status(dir: &Path) -> Option<RunStatus> {
     serde_json::from_str(&text).ok()
 }
 
+/// Whether a process holds the lock of the run folder `dir` now (it trains the run). Opens the
+/// lock file read-only and releases at once what it takes; `false` without a lock file.
+pub fn is_locked(dir: &Path) -> bool {
+    let Ok(file) = File::open(dir.join(LOCK_FILE)) else {
+        return false;
+    };
+    // SAFETY: flock on a file descriptor we own; closing the file releases it.
+    unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_SH | libc::LOCK_NB) != 0 }
+}
+
+/// Whether the run in `dir` was killed without a word: `status.json` says `running` but no
+/// process holds the folder's lock (a SIGKILL, such as the kernel's OOM killer's, or a power
+/// cut: the process had no chance to write its state). Its latest checkpoint resumes it.
+pub fn was_killed(dir: &Path) -> bool {
+    read_status(dir).is_some_and(|s| s.state == RunState::Running) && !is_locked(dir)
+}
+
+/// The sentence that tells a user a run was killed (see [`was_killed`]).
+pub fn killed_note(checkpoint_iteration: u64) -> String {
+    format!(
+        "the run's last session was killed without a chance to save (status.json said          `running` but no process held the run's lock): a SIGKILL such as the kernel's          out-of-memory killer's (`dmesg | grep -i oom` tells), a `kill -9` or a power cut;          the iterations after its latest checkpoint (iteration {checkpoint_iteration}) are          trained again"
+    )
+}
+
 /// A run folder this process holds the lock of.
 pub struct RunFolder {
     dir: PathBuf,
@@ -204,5 +228,39 @@ fn try_flock_for(file: &std::fs::File, grace: std::time::Duration) -> bool {
             return false;
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_held_lock_is_seen_and_a_running_status_without_one_is_a_killed_run() {
+        let dir = tempfile::tempdir().unwrap();
+        let run = dir.path().join("run");
+        assert!(!is_locked(&run) && !was_killed(&run));
+        let folder = RunFolder::create_new(&run).unwrap();
+        assert!(is_locked(&run));
+        let status = RunStatus {
+            state: RunState::Running,
+            checkpoint_iteration: 3,
+            checkpoint_env_steps: 300,
+            total_steps: 1000,
+            notes: vec![],
+        };
+        std::fs::write(
+            run.join(STATUS_FILE),
+            serde_json::to_string(&status).unwrap(),
+        )
+        .unwrap();
+        assert!(
+            !was_killed(&run),
+            "its process holds the lock: it is running"
+        );
+        drop(folder);
+        assert!(!is_locked(&run));
+        assert!(was_killed(&run));
+        assert!(killed_note(3).contains("iteration 3"));
     }
 }

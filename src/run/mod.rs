@@ -23,7 +23,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 pub use folder::{
-    LOCK_FILE, RunFolder, RunState, RunStatus, STATUS_FILE, create_fresh_run_dir, read_status,
+    LOCK_FILE, RunFolder, RunState, RunStatus, STATUS_FILE, create_fresh_run_dir, is_locked,
+    killed_note, read_status, was_killed,
 };
 
 use crate::checkpoint::{self, CONFIG_FILE, write_durably};
@@ -137,6 +138,12 @@ pub fn resume(
     check_resume_config(out_dir, &saved, config)?;
     let latest = checkpoint::latest(out_dir)?;
     let mut notes = Vec::new();
+    // This process holds the lock now, so a `running` status was left by a process that died.
+    if let Some(status) = read_status(out_dir).filter(|s| s.state == RunState::Running) {
+        let note = killed_note(status.checkpoint_iteration);
+        eprintln!("warning: {note}");
+        notes.push(note);
+    }
     let adapter_env = resumed_env(out_dir, config).filter(|env| *env != config.env);
     let config = &match adapter_env {
         Some(env) => {

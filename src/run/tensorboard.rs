@@ -27,7 +27,7 @@ pub const CONFIG_TAG: &str = "config";
 
 /// TensorBoard tags of the `progress.csv` columns, grouped as CleanRL groups them. Every
 /// numeric column is there but `env_steps`, which is the step of every event.
-pub const TAGS: [(&str, &str); 22] = [
+pub const TAGS: [(&str, &str); 23] = [
     ("iteration", "charts/iteration"),
     ("episodes", "charts/episodes"),
     ("episode_return", "charts/episodic_return"),
@@ -50,6 +50,7 @@ pub const TAGS: [(&str, &str); 22] = [
     ("rollout_seconds", "perf/rollout_seconds"),
     ("update_seconds", "perf/update_seconds"),
     ("wall_seconds", "perf/wall_seconds"),
+    ("resident_mb", "perf/resident_mb"),
 ];
 
 /// The tag of a `progress.csv` column.
