@@ -11,7 +11,9 @@
 //! - `trainer.json`: iteration and env-step counters, the action and minibatch RNG positions,
 //!   the current (normalised) observations, the recent-return window, the last finite losses;
 //! - `envs.json`: the vector env's state: per-env step counters and episode accumulators, and
-//!   each env's own state (physics, RNG, time-limit counter) where the env can save it.
+//!   each env's own state (physics, RNG, time-limit counter) where the env can save it;
+//! - `checksums.json`: every other file's size and CRC-32C, written last and checked before a
+//!   load ([`crate::checksums`]).
 //!
 //! In a run folder, checkpoints live in `checkpoints/NNNNNNNN/` (the iteration, zero-padded),
 //! and `checkpoints/latest` names the current one. A new checkpoint is written into a
@@ -288,8 +290,18 @@ pub fn resolve(dir: &Path) -> Result<PathBuf, TrainError> {
     )))
 }
 
-/// The current checkpoint of the run folder `run_dir`, if it has one.
+/// The current checkpoint of the run folder `run_dir`, if it has one: the one
+/// `checkpoints/latest` names, or where that file is missing, the newest complete one
+/// ([`newest_complete`]).
 pub fn latest(run_dir: &Path) -> Result<Option<PathBuf>, TrainError> {
+    match named_latest(run_dir)? {
+        Some(dir) => Ok(Some(dir)),
+        None => Ok(newest_complete(run_dir)),
+    }
+}
+
+/// The checkpoint `checkpoints/latest` of `run_dir` names; `None` without that file.
+fn named_latest(run_dir: &Path) -> Result<Option<PathBuf>, TrainError> {
     let pointer = run_dir.join(CHECKPOINTS_DIR).join(LATEST_FILE);
     let name = match std::fs::read_to_string(&pointer) {
         Ok(name) => name.trim().to_string(),
@@ -308,9 +320,52 @@ pub fn latest(run_dir: &Path) -> Result<Option<PathBuf>, TrainError> {
     Ok(Some(dir))
 }
 
+/// The newest checkpoint folder of `run_dir` whose files pass their checksums (see
+/// [`crate::checksums`]), for a run folder whose `checkpoints/latest` is missing (deleted by
+/// hand, or lost with a disk's cache): a folder is renamed into place only once complete, so
+/// the newest one that verifies is the run's latest.
+pub fn newest_complete(run_dir: &Path) -> Option<PathBuf> {
+    checkpoint_folders(run_dir)
+        .into_iter()
+        .rev()
+        .find(|dir| crate::checksums::verify(dir).is_ok())
+}
+
+/// Whether the run folder `run_dir` has checkpoint folders but no `checkpoints/latest`.
+pub fn latest_is_missing(run_dir: &Path) -> bool {
+    !run_dir.join(CHECKPOINTS_DIR).join(LATEST_FILE).exists()
+        && !checkpoint_folders(run_dir).is_empty()
+}
+
+/// The checkpoint folders of `run_dir` (`checkpoints/NNNNNNNN`), oldest first.
+fn checkpoint_folders(run_dir: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(run_dir.join(CHECKPOINTS_DIR)) else {
+        return Vec::new();
+    };
+    let mut dirs: Vec<(u64, PathBuf)> = entries
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.is_dir() && is_checkpoint_name(p))
+        .filter_map(|p| Some((iteration_of(&p)?, p)))
+        .collect();
+    dirs.sort();
+    dirs.into_iter().map(|(_, p)| p).collect()
+}
+
 /// The iteration a checkpoint folder of a run folder stands for (its name).
 pub fn iteration_of(checkpoint: &Path) -> Option<u64> {
     checkpoint.file_name()?.to_str()?.parse().ok()
+}
+
+/// Whether `dir` is named as a run folder's checkpoints are: eight or more digits in a
+/// `checkpoints/` folder.
+pub fn is_checkpoint_name(dir: &Path) -> bool {
+    let name = dir.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    let parent = dir
+        .parent()
+        .and_then(|p| p.file_name())
+        .and_then(|n| n.to_str());
+    name.len() >= 8 && name.bytes().all(|b| b.is_ascii_digit()) && parent == Some(CHECKPOINTS_DIR)
 }
 
 /// Writes a checkpoint for `iteration` into the run folder `run_dir` with `write` (which fills
@@ -334,7 +389,7 @@ pub fn commit(
         if target.exists() {
             // A checkpoint of the same iteration from an earlier, interrupted attempt (or the
             // current one, rewritten on a stop): replace it only if it is not `latest`.
-            if latest(run_dir)?.as_deref() == Some(target.as_path()) {
+            if named_latest(run_dir)?.as_deref() == Some(target.as_path()) {
                 return Ok(target);
             }
             std::fs::remove_dir_all(&target).map_err(|e| io("replace", &target, e))?;
@@ -351,16 +406,23 @@ pub fn commit(
     Ok(target)
 }
 
-/// Removes every checkpoint folder of `run_dir` but `keep` (older checkpoints and leftovers of
-/// interrupted writes). Best effort: a leftover costs disk space, never correctness.
+/// Removes the checkpoint folders of `run_dir` older than `keep` and the leftovers of
+/// interrupted writes; a complete checkpoint newer than `keep` is never removed. Best effort:
+/// a leftover costs disk space, never correctness.
 pub fn remove_stale(run_dir: &Path, keep: &Path) {
     let root = run_dir.join(CHECKPOINTS_DIR);
     let Ok(entries) = std::fs::read_dir(&root) else {
         return;
     };
+    let kept = iteration_of(keep);
     for entry in entries.flatten() {
         let path = entry.path();
-        if path.is_dir() && path != keep {
+        let stale = if is_checkpoint_name(&path) {
+            iteration_of(&path) < kept
+        } else {
+            entry.file_name().to_string_lossy().starts_with('.')
+        };
+        if path.is_dir() && path != keep && stale {
             let _ = std::fs::remove_dir_all(&path);
         }
     }

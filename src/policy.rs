@@ -40,6 +40,7 @@ impl Policy {
     /// checkpoint folder `dir`), onto `device` (a plain device).
     pub fn load(dir: &Path, device: &Device) -> Result<Self, TrainError> {
         let dir = &checkpoint::resolve(dir)?;
+        crate::checksums::verify(dir)?;
         let config = TrainConfig::load(&dir.join(CONFIG_FILE))?;
         let spaces = checkpoint::load_spaces(dir)?;
         let obs_dim = spaces.observation.flat_dim();

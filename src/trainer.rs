@@ -638,7 +638,8 @@ impl Trainer {
         ckpt::write_json(&dir.join(ckpt::TRAINER_FILE), &state)?;
         let envs = self.envs.save_state()?;
         ckpt::write_json(&dir.join(ckpt::ENVS_FILE), &envs)?;
-        Ok(())
+        // Last: a folder with checksums is complete.
+        crate::checksums::seal(dir)
     }
 
     /// Restores the whole state of the checkpoint in `dir` (written by
@@ -649,6 +650,7 @@ impl Trainer {
     /// Envs that could not save their state (see [`critic_envs::Env::save_state`]) start fresh
     /// episodes instead; the report lists them.
     pub fn restore(&mut self, dir: &Path) -> Result<RestoreReport, TrainError> {
+        crate::checksums::verify(dir)?;
         let mut saved = TrainConfig::load(&dir.join(ckpt::CONFIG_FILE))?;
         // The same task through another implementation (`Hopper` saved, `gym:Hopper` now) is
         // the same config; whether the env states fit is for the envs to say.
@@ -682,6 +684,22 @@ impl Trainer {
                 dir.join(ckpt::TRAINER_FILE).display(),
                 state.format,
                 TrainerState::FORMAT
+            )));
+        }
+        let batch = self.config.batch_size() as u64;
+        let named = ckpt::iteration_of(dir).filter(|_| ckpt::is_checkpoint_name(dir));
+        if named.is_some_and(|n| n != state.iteration)
+            || state.iteration.checked_mul(batch) != Some(state.env_steps)
+        {
+            return Err(TrainError::Io(format!(
+                "{} does not agree with its checkpoint: iteration {} and env_steps {} (a batch \
+                 is {batch} env steps){}; the file was changed by hand",
+                dir.join(ckpt::TRAINER_FILE).display(),
+                state.iteration,
+                state.env_steps,
+                named.map_or(String::new(), |n| format!(
+                    ", in the folder of iteration {n}"
+                ))
             )));
         }
         let n = self.envs.num_envs() * self.envs.obs_dim();

@@ -136,8 +136,30 @@ pub fn resume(
     let folder = RunFolder::open(out_dir)?;
     let saved = TrainConfig::load(&out_dir.join(CONFIG_FILE))?;
     check_resume_config(out_dir, &saved, config)?;
+    let pointer_missing = checkpoint::latest_is_missing(out_dir);
     let latest = checkpoint::latest(out_dir)?;
     let mut notes = Vec::new();
+    if pointer_missing {
+        let note = match &latest {
+            Some(dir) => format!(
+                "{}/{} was missing: resuming from the newest complete checkpoint, {}",
+                checkpoint::CHECKPOINTS_DIR,
+                checkpoint::LATEST_FILE,
+                dir.display()
+            ),
+            None => {
+                return Err(TrainError::Io(format!(
+                    "{}/{} is missing and no checkpoint folder in {} passes its checksums; \
+                     nothing was changed (restore the folder from a copy, or start a new run)",
+                    checkpoint::CHECKPOINTS_DIR,
+                    checkpoint::LATEST_FILE,
+                    out_dir.join(checkpoint::CHECKPOINTS_DIR).display()
+                )));
+            }
+        };
+        eprintln!("warning: {note}");
+        notes.push(note);
+    }
     // This process holds the lock now, so a `running` status was left by a process that died.
     if let Some(status) = read_status(out_dir).filter(|s| s.state == RunState::Running) {
         let note = killed_note(status.checkpoint_iteration);

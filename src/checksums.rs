@@ -1,0 +1,97 @@
+//! The checksums of a checkpoint's files (`checksums.json`): recorded when the checkpoint is
+//! written, checked before anything is read from it, so that a file changed on disk (flipped
+//! bits, a partial copy, an edit by hand) is an error that names the file, never weights or
+//! counters loaded silently.
+//!
+//! `checksums.json` lists every other file of the checkpoint folder with its size and
+//! CRC-32C. It is written last, so a folder without it was never completed; checkpoints of
+//! critic versions before it have none and load without the check.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::TrainError;
+
+/// The checksums' file in a checkpoint folder.
+pub const CHECKSUMS_FILE: &str = "checksums.json";
+
+/// One file's size and checksum.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileSum {
+    /// Size in bytes.
+    pub bytes: u64,
+    /// CRC-32C of the content, 8 hex digits.
+    pub crc32c: String,
+}
+
+/// The content of `checksums.json`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Checksums {
+    /// Each file's size and checksum, by name.
+    pub files: BTreeMap<String, FileSum>,
+}
+
+fn sum_of(bytes: &[u8]) -> FileSum {
+    FileSum {
+        bytes: bytes.len() as u64,
+        crc32c: format!("{:08x}", crate::crc32c::crc32c(bytes)),
+    }
+}
+
+fn read(path: &Path) -> Result<Vec<u8>, TrainError> {
+    std::fs::read(path).map_err(|e| crate::checkpoint::io("read", path, e))
+}
+
+/// Records the checksums of every file in the checkpoint folder `dir` in a new
+/// `checksums.json` (fsynced).
+pub fn seal(dir: &Path) -> Result<(), TrainError> {
+    let mut files = BTreeMap::new();
+    let entries = std::fs::read_dir(dir).map_err(|e| crate::checkpoint::io("list", dir, e))?;
+    for entry in entries {
+        let entry = entry.map_err(|e| crate::checkpoint::io("list", dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name == CHECKSUMS_FILE || !entry.path().is_file() {
+            continue;
+        }
+        files.insert(name, sum_of(&read(&entry.path())?));
+    }
+    crate::checkpoint::write_json(&dir.join(CHECKSUMS_FILE), &Checksums { files })
+}
+
+/// Checks every file `checksums.json` of the checkpoint folder `dir` lists; an error names
+/// the first file that is missing or differs. Returns whether the folder had checksums
+/// (checkpoints of older critic versions have none).
+pub fn verify(dir: &Path) -> Result<bool, TrainError> {
+    let path = dir.join(CHECKSUMS_FILE);
+    if !path.is_file() {
+        return Ok(false);
+    }
+    let sums: Checksums = crate::checkpoint::read_json(&path)?;
+    for (name, expected) in &sums.files {
+        let file = dir.join(name);
+        if !file.is_file() {
+            return Err(TrainError::Io(format!(
+                "checkpoint file {} is missing (its {CHECKSUMS_FILE} lists it)",
+                file.display()
+            )));
+        }
+        let found = sum_of(&read(&file)?);
+        if found != *expected {
+            return Err(TrainError::Io(format!(
+                "checkpoint file {} is corrupt: {} bytes with CRC-32C {}, but {} bytes with \
+                 CRC-32C {} were written; restore it from a copy, or resume from an earlier \
+                 checkpoint",
+                file.display(),
+                found.bytes,
+                found.crc32c,
+                expected.bytes,
+                expected.crc32c
+            )));
+        }
+    }
+    Ok(true)
+}
