@@ -202,6 +202,13 @@ fn evaluate_checks_the_env_against_the_policy() {
     let path = checkpoint.join("config.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     std::fs::write(&path, text.replace("CartPole-v1", "Acrobot-v1")).unwrap();
+    // The checksums catch the edit ...
+    let out = critic_cli(&["--evaluate", r, "--episodes", "1"]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("config.toml is corrupt"), "{err}");
+    // ... and without them (a checkpoint of an older critic) the spaces do.
+    std::fs::remove_file(checkpoint.join(critic::checksums::CHECKSUMS_FILE)).unwrap();
     let out = critic_cli(&["--evaluate", r, "--episodes", "1"]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
