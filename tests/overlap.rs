@@ -49,6 +49,8 @@ fn checkpoint_files(run: &Path) -> Vec<(String, Vec<u8>)> {
             }
             (name, bytes)
         })
+        // The checksums cover config.toml, whose speed keys differ (compared above).
+        .filter(|(name, _)| name != critic::checksums::CHECKSUMS_FILE)
         .collect();
     files.sort();
     files
