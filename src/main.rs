@@ -1,7 +1,6 @@
 //! The `critic` command: trains VPG-K or PPO on an env and writes a run folder.
 
 use std::path::PathBuf;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use anyhow::{Context, Result, bail};
@@ -174,6 +173,44 @@ fn resolve(cli: &Cli) -> Result<TrainConfig> {
     Ok(config)
 }
 
+/// Set once a run is to stop at the next iteration's end with a checkpoint: by Ctrl-C, SIGTERM
+/// or SIGHUP (a second one of those exits at once), or by the end of the sweep that started
+/// this run (any number of times: that is never a user's second Ctrl-C).
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// The environment variable with which `critic sweep` gives a run it starts its own pid.
+pub(crate) const SWEEP_PID_VAR: &str = "CRITIC_SWEEP_PID";
+
+/// The signal a run started by `critic sweep` gets when the sweep dies (`PR_SET_PDEATHSIG`).
+pub(crate) const SWEEP_GONE_SIGNAL: libc::c_int = libc::SIGUSR1;
+
+extern "C" fn on_sweep_gone(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// For a run started by `critic sweep`: stop (with a checkpoint) when the sweep dies, however
+/// it dies (a kill -9 included). The sweep asks the kernel for [`SWEEP_GONE_SIGNAL`] at its
+/// death, which may come more than once; if the sweep died before this handler was installed,
+/// the parent pid tells.
+fn watch_for_the_sweeps_end() {
+    let Some(sweep_pid) = std::env::var(SWEEP_PID_VAR)
+        .ok()
+        .and_then(|p| p.parse::<libc::pid_t>().ok())
+    else {
+        return;
+    };
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        let mut action: libc::sigaction = std::mem::zeroed();
+        action.sa_sigaction = on_sweep_gone as *const () as usize;
+        libc::sigemptyset(&mut action.sa_mask);
+        libc::sigaction(SWEEP_GONE_SIGNAL, &action, std::ptr::null_mut());
+        if libc::getppid() != sweep_pid {
+            STOP.store(true, Ordering::SeqCst);
+        }
+    }
+}
+
 fn main() -> Result<()> {
     critic::alloc::keep_large_allocations_in_heap();
     match std::env::args().nth(1).as_deref() {
@@ -213,10 +250,10 @@ fn main() -> Result<()> {
         (None, None) => create_fresh_run_dir(std::path::Path::new("runs"), &config)?,
     };
 
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
+    let stop = &STOP;
+    watch_for_the_sweeps_end();
     ctrlc::set_handler(move || {
-        if flag.swap(true, Ordering::SeqCst) {
+        if STOP.swap(true, Ordering::SeqCst) {
             eprintln!("\ninterrupted twice: exiting now; the latest complete checkpoint is kept");
             std::process::exit(130);
         }
@@ -263,9 +300,9 @@ fn main() -> Result<()> {
         ));
     };
     let summary = if cli.resume.is_some() {
-        critic::run::resume(&config, &out, &stop, on_iteration)
+        critic::run::resume(&config, &out, stop, on_iteration)
     } else {
-        critic::run(&config, &out, &stop, on_iteration)
+        critic::run(&config, &out, stop, on_iteration)
     };
     bar.finish_and_clear();
     let summary = summary?;

@@ -209,13 +209,34 @@ fn an_external_sigkill_at_a_random_moment_loses_nothing() {
     assert_same_run(&whole, &parts);
 }
 
+/// The signal `critic sweep` has the kernel send its runs when the sweep dies.
+const SWEEP_GONE: i32 = libc::SIGUSR1;
+
 #[test]
 fn sigterm_saves_a_checkpoint_and_exits_130() {
+    stops_with_a_checkpoint_at(&[libc::SIGTERM], false);
+}
+
+/// A run that `critic sweep` started takes its sweep's death (the kernel's parent-death
+/// signal, which may come several times while the sweep's threads exit) as one request to
+/// stop, never as a user's second Ctrl-C that quits without a checkpoint.
+#[test]
+fn the_sweeps_death_however_often_signalled_stops_a_run_once_with_a_checkpoint() {
+    stops_with_a_checkpoint_at(&[SWEEP_GONE, SWEEP_GONE, SWEEP_GONE], true);
+}
+
+/// Starts a run (as a sweep's run with `as_sweep_run`), sends it `signals` once it has logged
+/// three rows, and checks that it stops with exit status 130 and a checkpoint at its last row.
+fn stops_with_a_checkpoint_at(signals: &[i32], as_sweep_run: bool) {
     let dir = tempfile::tempdir().unwrap();
     let config = config("CartPole-v1", 200, 50);
     let cfg = write_config(dir.path(), &config);
     let run = dir.path().join("run");
-    let child = Command::new(env!("CARGO_BIN_EXE_critic"))
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_critic"));
+    if as_sweep_run {
+        cmd.env("CRITIC_SWEEP_PID", std::process::id().to_string());
+    }
+    let child = cmd
         .args([
             "--config",
             cfg.to_str().unwrap(),
@@ -235,8 +256,10 @@ fn sigterm_saves_a_checkpoint_and_exits_130() {
         }
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
-    // SAFETY: signalling our own child.
-    unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
+    for &signal in signals {
+        // SAFETY: signalling our own child.
+        unsafe { libc::kill(child.id() as i32, signal) };
+    }
     let out = child.wait_with_output().unwrap();
     assert_eq!(
         out.status.code(),

@@ -322,3 +322,128 @@ fn bad_sweep_and_plot_input_gets_clear_errors() {
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
     }
 }
+
+/// Runs long enough to be killed mid-way: CartPole VPG-50, 2M env steps each.
+fn long_sweep(out: &Path) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_critic"))
+        .args([
+            "sweep",
+            "--envs",
+            "CartPole-v1",
+            "--algos",
+            "vpg:50",
+            "--seeds",
+            "1-2",
+        ])
+        .args([
+            "--total-steps",
+            "2000000",
+            "--set",
+            "checkpoint_every=1000000",
+        ])
+        .args(["--jobs", "2", "--no-plot", "--out", out.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// The run folders of the sweep in `out` once each has logged `rows` iterations.
+fn wait_for_rows(out: &Path, rows: usize) -> Vec<std::path::PathBuf> {
+    let start = Instant::now();
+    loop {
+        if let Ok(text) = std::fs::read_to_string(out.join("sweep.json")) {
+            let m: critic::sweep::Manifest = serde_json::from_str(&text).unwrap();
+            let dirs: Vec<_> = m.runs.iter().map(|r| out.join(&r.dir)).collect();
+            let logged = |d: &Path| {
+                std::fs::read_to_string(d.join("progress.csv")).map_or(0, |t| t.lines().count())
+            };
+            if dirs.iter().all(|d| logged(d) > rows) {
+                return dirs;
+            }
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the runs did not start"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn a_killed_sweep_stops_each_run_once_with_a_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("swk");
+    let mut sweep = long_sweep(&out);
+    let runs = wait_for_rows(&out, 3);
+    sweep.kill().unwrap(); // SIGKILL: the sweep has no chance to pass anything on
+    sweep.wait().unwrap();
+    for run in &runs {
+        let start = Instant::now();
+        while state(run) == Some(critic::run::RunState::Running) || critic::run::is_locked(run) {
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "{run:?} did not stop"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let status = critic::run::read_status(run).unwrap();
+        let log = std::fs::read_to_string(out.join("logs").join(format!(
+            "{}.log",
+            run.file_name().unwrap().to_str().unwrap()
+        )))
+        .unwrap_or_default();
+        assert_eq!(
+            status.state,
+            critic::run::RunState::Stopped,
+            "{run:?}: {log}"
+        );
+        assert!(!log.contains("interrupted twice"), "{log}");
+        // The checkpoint is at the last logged iteration: nothing trained was lost.
+        let rows = std::fs::read_to_string(run.join("progress.csv")).unwrap();
+        assert_eq!(
+            status.checkpoint_iteration as usize,
+            rows.lines().count() - 1
+        );
+        assert!(status.checkpoint_iteration >= 3);
+    }
+}
+
+#[test]
+fn a_second_sweep_on_a_folder_in_use_is_refused_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("sw");
+    let mut first = long_sweep(&out);
+    wait_for_rows(&out, 1);
+    let started = Instant::now();
+    let second = Command::new(env!("CARGO_BIN_EXE_critic"))
+        .args([
+            "sweep",
+            "--envs",
+            "CartPole-v1",
+            "--algos",
+            "vpg:50",
+            "--seeds",
+            "1-2",
+        ])
+        .args([
+            "--total-steps",
+            "2000000",
+            "--set",
+            "checkpoint_every=1000000",
+        ])
+        .args(["--jobs", "2", "--no-plot", "--out", out.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&second.stderr);
+    assert!(!second.status.success(), "{err}");
+    assert!(
+        err.contains("in use by another critic sweep") && err.contains(&first.id().to_string()),
+        "{err}"
+    );
+    assert!(started.elapsed() < Duration::from_secs(30));
+    // SAFETY: kill(2) on our own child.
+    unsafe { libc::kill(first.id() as i32, libc::SIGINT) };
+    let status = first.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+}

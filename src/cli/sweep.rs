@@ -115,6 +115,41 @@ fn tail(path: &Path, n: usize) -> String {
     lines[lines.len().saturating_sub(n)..].join("\n    ")
 }
 
+/// The lock file of a sweep folder, held (`flock`) by the sweep that runs its grid.
+const LOCK_FILE: &str = ".lock";
+
+/// Takes the lock of the sweep folder `dir` for as long as the returned file is open, or
+/// refuses at once, naming the process that holds it: two sweeps on one folder would each take
+/// the other's runs for failures.
+fn lock(dir: &Path) -> Result<std::fs::File> {
+    use std::io::{Read, Seek, Write};
+    use std::os::fd::AsRawFd;
+    let path = dir.join(LOCK_FILE);
+    let mut file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .with_context(|| format!("cannot open {}", path.display()))?;
+    // SAFETY: flock on a file descriptor we own.
+    if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+        let mut pid = String::new();
+        let _ = file.read_to_string(&mut pid);
+        bail!(
+            "{} is in use by another critic sweep (pid {}); wait for it to finish, or stop it \
+             (Ctrl-C in its terminal, or kill -INT {}) and rerun this command",
+            dir.display(),
+            pid.trim(),
+            pid.trim()
+        );
+    }
+    file.set_len(0)?;
+    file.rewind()?;
+    write!(file, "{}", std::process::id())?;
+    Ok(file)
+}
+
 /// Creates the sweep folder with its manifest and configs, or checks that the folder's
 /// manifest is this grid's.
 fn prepare(dir: &Path, grid: &Grid, manifest: &Manifest, configs: &[String]) -> Result<()> {
@@ -141,7 +176,9 @@ fn prepare(dir: &Path, grid: &Grid, manifest: &Manifest, configs: &[String]) -> 
         }
         return Ok(());
     }
-    if dir.is_dir() && std::fs::read_dir(dir)?.next().is_some() {
+    // Empty but for the lock this sweep holds.
+    if dir.is_dir() && std::fs::read_dir(dir)?.any(|e| e.is_ok_and(|e| e.file_name() != LOCK_FILE))
+    {
         bail!(
             "{} exists and is not a sweep folder (it has no {MANIFEST_FILE}); give another --out",
             dir.display()
@@ -197,10 +234,16 @@ fn spawn(
     if let Some(venv) = venv {
         cmd.arg("--python-venv").arg(venv);
     }
-    // SAFETY: prctl is async-signal-safe and touches nothing of the parent's.
+    // The run stops with a checkpoint when this sweep dies, even by kill -9: the kernel sends
+    // it SWEEP_GONE_SIGNAL, which it takes as one request to stop however often it comes (not
+    // SIGTERM, which as a second signal would mean "quit now"). It ignores the signal until its
+    // handler is in place, then compares its parent with the pid given here.
+    cmd.env(crate::SWEEP_PID_VAR, std::process::id().to_string());
+    // SAFETY: signal and prctl are async-signal-safe and touch nothing of the parent's.
     unsafe {
         cmd.pre_exec(|| {
-            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+            libc::signal(crate::SWEEP_GONE_SIGNAL, libc::SIG_IGN);
+            libc::prctl(libc::PR_SET_PDEATHSIG, crate::SWEEP_GONE_SIGNAL);
             Ok(())
         });
     }
@@ -255,6 +298,8 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
         println!("{} runs into {}", manifest.runs.len(), dir.display());
         return Ok(());
     }
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let _lock = lock(&dir)?;
     prepare(&dir, &grid, &manifest, &configs)?;
 
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
