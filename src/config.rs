@@ -25,6 +25,14 @@ pub const MAX_ENV_THREADS: usize = 256;
 /// Evaluation episodes of an env without a time limit are cut after this many steps, unless
 /// `eval_max_episode_steps` says otherwise.
 pub const DEFAULT_EVAL_MAX_EPISODE_STEPS: usize = 10_000;
+/// The most evaluation episodes a run (`eval_episodes`) or `critic --evaluate --episodes`
+/// may ask for.
+pub const MAX_EVAL_EPISODES: usize = 100_000;
+/// The longest evaluation episode cap (`eval_max_episode_steps`) a run may set.
+pub const MAX_EVAL_EPISODE_STEPS: usize = 100_000_000;
+/// The most parameters actor and critic may have together (a `[64, 64]` pair on Hopper has
+/// about 10,000): more would not fit a machine's memory with Adam's moments.
+pub const MAX_PARAMETERS: u64 = 100_000_000;
 /// Actor's `log_std_init` must lie in this range (a standard deviation of about 5e-5 to 7.4).
 pub const LOG_STD_INIT_RANGE: std::ops::RangeInclusive<f64> = -10.0..=2.0;
 
@@ -354,6 +362,34 @@ impl TrainConfig {
         if self.actor.hidden.contains(&0) || self.critic.hidden.contains(&0) {
             return bad("hidden layer widths must be at least 1".into());
         }
+        // Weights between the hidden layers (the input and output layers' sizes are the env's,
+        // checked when the networks are built).
+        let inner = |h: &[usize]| {
+            h.windows(2)
+                .map(|w| (w[0] as u64).saturating_mul(w[1] as u64))
+                .fold(0u64, u64::saturating_add)
+        };
+        let parameters = inner(&self.actor.hidden).saturating_add(inner(&self.critic.hidden));
+        let widest = self.actor.hidden.iter().chain(&self.critic.hidden).max();
+        if parameters > MAX_PARAMETERS || widest.is_some_and(|w| *w as u64 > MAX_PARAMETERS) {
+            return bad(format!(
+                "actor.hidden {:?} and critic.hidden {:?} would have more than {MAX_PARAMETERS} \
+                 parameters; the paper uses [64, 64] for both",
+                self.actor.hidden, self.critic.hidden
+            ));
+        }
+        if self.eval_episodes > MAX_EVAL_EPISODES {
+            return bad(format!(
+                "eval_episodes must be at most {MAX_EVAL_EPISODES} (got {}; 10 is usual)",
+                self.eval_episodes
+            ));
+        }
+        if self.eval_max_episode_steps > MAX_EVAL_EPISODE_STEPS {
+            return bad(format!(
+                "eval_max_episode_steps must be at most {MAX_EVAL_EPISODE_STEPS} (got {})",
+                self.eval_max_episode_steps
+            ));
+        }
         if !LOG_STD_INIT_RANGE.contains(&self.actor.log_std_init) {
             return bad(format!(
                 "actor.log_std_init must lie in [{}, {}] (got {}; the paper uses -0.5)",
@@ -453,6 +489,62 @@ pub fn default_algo(name: &str) -> Result<Algo, ConfigError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A config built in code with any size at its largest is refused by `validate`, so that
+    /// nothing later (`to_toml`, an allocation) meets it.
+    #[test]
+    fn every_size_at_its_largest_is_refused() {
+        let huge = usize::MAX;
+        let cases: Vec<(&str, Box<dyn Fn(&mut TrainConfig)>)> = vec![
+            ("num_envs", Box::new(|c| c.num_envs = huge)),
+            ("num_steps", Box::new(|c| c.num_steps = huge)),
+            ("eval_episodes", Box::new(|c| c.eval_episodes = huge)),
+            (
+                "eval_max_episode_steps",
+                Box::new(|c| c.eval_max_episode_steps = huge),
+            ),
+            ("cpu_threads", Box::new(|c| c.cpu_threads = huge)),
+            ("env_threads", Box::new(|c| c.env_threads = huge)),
+            ("actor.hidden", Box::new(|c| c.actor.hidden = vec![huge])),
+            (
+                "critic.hidden",
+                Box::new(|c| c.critic.hidden = vec![64, huge]),
+            ),
+            (
+                "value_steps",
+                Box::new(|c| c.algo = Algo::Vpg(crate::Vpg { value_steps: huge })),
+            ),
+            (
+                "epochs",
+                Box::new(|c| {
+                    c.algo = Algo::Ppo(crate::Ppo {
+                        epochs: huge,
+                        ..Default::default()
+                    })
+                }),
+            ),
+            (
+                "minibatch_size",
+                Box::new(|c| {
+                    c.algo = Algo::Ppo(crate::Ppo {
+                        minibatch_size: huge,
+                        ..Default::default()
+                    })
+                }),
+            ),
+        ];
+        for (key, set) in cases {
+            let mut config = TrainConfig {
+                env: "CartPole-v1".into(),
+                ..TrainConfig::default()
+            };
+            set(&mut config);
+            assert!(
+                config.validate().is_err(),
+                "{key} = usize::MAX was accepted"
+            );
+        }
+    }
 
     #[test]
     fn defaults_are_the_papers_table() {

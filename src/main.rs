@@ -79,7 +79,7 @@ struct Cli {
     #[arg(long, value_name = "N", requires = "record", value_parser = clap::value_parser!(u64).range(1..=16))]
     record_scale: Option<u64>,
     /// Episodes for --evaluate.
-    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u64).range(1..=critic::config::MAX_EVAL_EPISODES as u64))]
     episodes: u64,
     /// Print the resolved config as TOML and exit.
     #[arg(long)]

@@ -118,6 +118,31 @@ fn configs_that_cannot_run_are_refused_before_any_folder_is_made() {
             "[actor]\nlog_std_init = 100.0\n",
             "log_std_init must lie in",
         ),
+        // Sizes that would run out of memory or never finish an iteration.
+        (
+            "[algo]\nname = \"ppo\"\nepochs = 1000000000\n",
+            "algo.epochs must be between 1 and 1000",
+        ),
+        (
+            "[algo]\nname = \"vpg\"\nvalue_steps = 1000000000\n",
+            "algo.value_steps must be between 1 and 10000",
+        ),
+        (
+            "[actor]\nhidden = [100000, 100000]\n",
+            "would have more than 100000000 parameters",
+        ),
+        (
+            "[critic]\nhidden = [9223372036854775807]\n",
+            "would have more than 100000000 parameters",
+        ),
+        (
+            "eval_episodes = 1000000000\n",
+            "eval_episodes must be at most 100000",
+        ),
+        (
+            "eval_max_episode_steps = 1000000000000\n",
+            "eval_max_episode_steps must be at most",
+        ),
     ] {
         let cfg = write_config(
             dir.path(),
@@ -214,6 +239,21 @@ fn evaluate_checks_the_env_against_the_policy() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(
         err.contains("env `Acrobot-v1` has observation space"),
+        "{err}"
+    );
+}
+
+#[test]
+fn evaluate_refuses_an_unbounded_episode_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let r = run.to_str().unwrap();
+    let out = critic_cli(&["--env", "CartPole-v1", "--total-steps", "2048", "--out", r]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let out = critic_cli(&["--evaluate", r, "--episodes", "1000000000"]);
+    let err = stderr(&out);
+    assert!(
+        !out.status.success() && err.contains("--episodes") && err.contains("100000"),
         "{err}"
     );
 }

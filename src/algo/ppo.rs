@@ -48,10 +48,17 @@ impl Default for Ppo {
 }
 
 impl Ppo {
+    /// The most epochs an iteration may take.
+    pub const MAX_EPOCHS: usize = 1_000;
+
     /// Checks the settings against the batch size.
     pub fn validate(&self, batch_size: usize) -> Result<(), String> {
-        if self.epochs == 0 {
-            return Err("algo.epochs must be at least 1 (the paper uses 10)".into());
+        if self.epochs == 0 || self.epochs > Self::MAX_EPOCHS {
+            return Err(format!(
+                "algo.epochs must be between 1 and {} (got {}; the paper uses 10)",
+                Self::MAX_EPOCHS,
+                self.epochs
+            ));
         }
         if self.minibatch_size == 0 || self.minibatch_size > batch_size {
             return Err(format!(

@@ -36,10 +36,17 @@ impl Default for Vpg {
 }
 
 impl Vpg {
+    /// The most value steps an iteration may take.
+    pub const MAX_VALUE_STEPS: usize = 10_000;
+
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), String> {
-        if self.value_steps == 0 {
-            return Err("algo.value_steps must be at least 1 (the paper uses 50 to 100)".into());
+        if self.value_steps == 0 || self.value_steps > Self::MAX_VALUE_STEPS {
+            return Err(format!(
+                "algo.value_steps must be between 1 and {} (got {}; the paper uses 50 to 100)",
+                Self::MAX_VALUE_STEPS,
+                self.value_steps
+            ));
         }
         Ok(())
     }
