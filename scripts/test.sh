@@ -37,7 +37,8 @@ if ! ls /usr/share/vulkan/icd.d/lvp_icd.*.json >/dev/null 2>&1; then
   fi
 fi
 
-features="ndarray,wgpu"
+# fault-injection: the crash-safety tests kill runs at exact points (src/fault.rs).
+features="ndarray,wgpu,fault-injection"
 cargo test --release --workspace --features "$features"
 # Without the default features too, so that the code without Python and without the other
 # backends is type-checked as well.

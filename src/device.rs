@@ -47,6 +47,31 @@ pub enum WgpuAdapter {
     Discrete(usize),
 }
 
+/// How many [`quietly`] calls are under way.
+static QUIET: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// Runs `f`, catching a panic without the panic hook printing it: backends report a missing
+/// device by panicking, on the probing thread or on a device thread of their own. The
+/// process's panic hook is wrapped once (the first time), never swapped back and forth, so a
+/// hook the program sets stays set; while a probe is under way (a moment at start-up) the
+/// wrapper prints no panic message, and it hands every other panic to the hook it wrapped.
+fn quietly<T>(f: impl FnOnce() -> T + std::panic::UnwindSafe) -> std::thread::Result<T> {
+    use std::sync::atomic::Ordering;
+    static WRAP: std::sync::Once = std::sync::Once::new();
+    WRAP.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if QUIET.load(Ordering::SeqCst) == 0 {
+                previous(info);
+            }
+        }));
+    });
+    QUIET.fetch_add(1, Ordering::SeqCst);
+    let result = std::panic::catch_unwind(f);
+    QUIET.fetch_sub(1, Ordering::SeqCst);
+    result
+}
+
 impl fmt::Display for Backend {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -190,14 +215,12 @@ impl Backend {
             return Ok(device);
         }
         let probe = device.clone();
-        // Backends report a missing device by panicking; keep that panic's message for ours.
-        let hook = std::panic::take_hook();
-        std::panic::set_hook(Box::new(|_| {}));
-        let result = std::panic::catch_unwind(move || {
+        // Backends report a missing device by panicking; keep that panic's message for ours,
+        // without printing it (only this thread's panics during the probe are quiet).
+        let result = quietly(move || {
             let t = burn::tensor::Tensor::<1>::from_floats([1.0, 2.0, 3.0], &probe);
             t.sum().into_scalar::<f32>()
         });
-        std::panic::set_hook(hook);
         match result {
             Ok(6.0) => Ok(device),
             Ok(v) => Err(self.unavailable(format!("a test sum gave {v}, not 6"))),

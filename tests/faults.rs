@@ -442,6 +442,10 @@ mod gymnasium {
     }
 
     #[test]
+    #[cfg_attr(
+        not(feature = "fault-injection"),
+        ignore = "needs --features fault-injection"
+    )]
     fn an_env_without_saved_state_starts_fresh_episodes_on_resume_and_says_so() {
         let dir = tempfile::tempdir().unwrap();
         let (run, out) = faulty_run(

@@ -116,12 +116,20 @@ fn a_missing_venv_says_what_to_run() {
 /// A Hopper-v5 run killed mid-way and resumed is the uninterrupted run, to the byte: the
 /// native envs' physics, RNGs and time-limit counters are restored exactly.
 #[test]
+#[cfg_attr(
+    not(feature = "fault-injection"),
+    ignore = "needs --features fault-injection"
+)]
 fn a_killed_native_hopper_run_resumes_exactly() {
     killed_run_resumes_exactly("Hopper");
 }
 
 /// The same through Gymnasium: its envs' physics, `np_random` and time-limit counters.
 #[test]
+#[cfg_attr(
+    not(feature = "fault-injection"),
+    ignore = "needs --features fault-injection"
+)]
 fn a_killed_gymnasium_hopper_run_resumes_exactly() {
     killed_run_resumes_exactly("gym:Hopper");
 }
@@ -256,6 +264,10 @@ fn native_hopper_needs_no_python() {
 /// checkpoints hold the adapter's env states) resumes on the adapter, says so, and continues
 /// exactly: the same rows as an uninterrupted `gym:Hopper` run.
 #[test]
+#[cfg_attr(
+    not(feature = "fault-injection"),
+    ignore = "needs --features fault-injection"
+)]
 fn a_run_from_before_the_native_envs_resumes_on_gymnasium() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = dir.path().join("hopper.toml");
@@ -283,7 +295,13 @@ fn a_run_from_before_the_native_envs_resumes_on_gymnasium() {
     );
     let out = critic(&refs(&args(&old)), Some("iteration-logged:4"));
     assert!(!out.status.success());
-    // What an older critic wrote: `Hopper`, meaning Gymnasium's.
+    // What an older critic wrote: `Hopper`, meaning Gymnasium's, and no checksums.
+    for file in walk(&old)
+        .into_iter()
+        .filter(|p| p.ends_with(critic::checksums::CHECKSUMS_FILE))
+    {
+        std::fs::remove_file(file).unwrap();
+    }
     for file in walk(&old)
         .into_iter()
         .filter(|p| p.ends_with("config.toml"))

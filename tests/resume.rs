@@ -108,6 +108,10 @@ fn a_stopped_run_resumed_through_the_library_is_the_uninterrupted_run() {
 }
 
 #[test]
+#[cfg_attr(
+    not(feature = "fault-injection"),
+    ignore = "needs --features fault-injection"
+)]
 fn a_run_killed_anywhere_and_resumed_is_the_uninterrupted_run() {
     let dir = tempfile::tempdir().unwrap();
     for (env, every) in [("CartPole-v1", 1), ("Pendulum-v1", 2)] {

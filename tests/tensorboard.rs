@@ -81,6 +81,10 @@ fn the_event_file_holds_every_column_of_progress_csv() {
 }
 
 #[test]
+#[cfg_attr(
+    not(feature = "fault-injection"),
+    ignore = "needs --features fault-injection"
+)]
 fn a_killed_and_resumed_run_has_each_step_once() {
     use std::os::unix::process::ExitStatusExt;
     let dir = tempfile::tempdir().unwrap();
