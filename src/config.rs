@@ -36,6 +36,16 @@ pub const MAX_PARAMETERS: u64 = 100_000_000;
 /// Actor's `log_std_init` must lie in this range (a standard deviation of about 5e-5 to 7.4).
 pub const LOG_STD_INIT_RANGE: std::ops::RangeInclusive<f64> = -10.0..=2.0;
 
+/// Keys that every version of critic has written into a run's `config.toml`.
+pub const WRITTEN_KEYS: [&str; 6] = [
+    "env",
+    "seed",
+    "total_steps",
+    "num_envs",
+    "num_steps",
+    "algo",
+];
+
 /// The keys that change only how fast a run goes, never what it computes: a resume may set
 /// them otherwise than the run had them, and runs that differ only in them are the same run.
 pub const SPEED_KEYS: [&str; 2] = ["env_threads", "overlap"];
@@ -223,6 +233,29 @@ impl TrainConfig {
             source,
         })?;
         Self::from_toml(&text, &path.display().to_string())
+    }
+
+    /// Reads a config that critic wrote (a run's or a checkpoint's `config.toml`): it must
+    /// have the keys every version of critic writes ([`WRITTEN_KEYS`]), so that an emptied or
+    /// cut-short file is an error naming the key, never read as defaults. (A checkpoint's
+    /// `checksums.json` catches any other change to the file.)
+    pub fn load_complete(path: &Path) -> Result<Self, ConfigError> {
+        let config = Self::load(path)?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        let found: toml::Table = toml::from_str(&text).map_err(|e| {
+            ConfigError::Invalid(format!("{} is not valid TOML: {e}", path.display()))
+        })?;
+        if let Some(key) = WRITTEN_KEYS.iter().find(|k| !found.contains_key(**k)) {
+            return Err(ConfigError::Invalid(format!(
+                "{} has no `{key}`: critic writes every key into a run's config, so the file \
+                 is empty, cut short or edited (restore it from a copy)",
+                path.display()
+            )));
+        }
+        Ok(config)
     }
 
     /// The config as TOML, every key written out.

@@ -117,7 +117,7 @@ fn resolve(cli: &Cli) -> Result<TrainConfig> {
                     dir.display()
                 );
             }
-            TrainConfig::load(&path)?
+            TrainConfig::load_complete(&path)?
         }
         (None, None) => {
             let algo = cli.algo.map_or("vpg", AlgoName::as_str);
@@ -254,7 +254,10 @@ fn main() -> Result<()> {
     watch_for_the_sweeps_end();
     ctrlc::set_handler(move || {
         if STOP.swap(true, Ordering::SeqCst) {
-            eprintln!("\ninterrupted twice: exiting now; the latest complete checkpoint is kept");
+            eprintln!(
+                "\ninterrupted twice: exiting now; the run folder keeps its latest complete \
+                 checkpoint, if it has one yet"
+            );
             std::process::exit(130);
         }
         eprintln!(
@@ -350,7 +353,11 @@ fn print_summary(summary: &critic::RunSummary, recent_return: &str) {
         println!(
             "  TensorBoard    {} (tensorboard --logdir {})",
             events.display(),
-            dir.parent().unwrap_or(dir).display()
+            // `runs/x` -> `runs`; a bare folder name -> `.`, never an empty path.
+            dir.parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(std::path::Path::new("."))
+                .display()
         );
     }
     if let Some(checkpoint) = &summary.checkpoint {
@@ -390,8 +397,12 @@ pub(crate) fn start_python_if_needed(env: &str, venv: Option<&std::path::Path>) 
 /// `--evaluate RUN_DIR`: loads the run's policy (latest complete checkpoint) and reports
 /// deterministic episodes on its env, or on `--env` if given (which must have the same spaces).
 fn evaluate_run(dir: &std::path::Path, cli: &Cli) -> Result<()> {
+    if let Some(path) = &cli.record {
+        critic::envs::video::check_gif_path(path)?;
+    }
     let checkpoint = critic::checkpoint::resolve(dir)?;
-    let config = TrainConfig::load(&checkpoint.join(critic::checkpoint::CONFIG_FILE))
+    critic::checksums::verify(&checkpoint)?;
+    let config = TrainConfig::load_complete(&checkpoint.join(critic::checkpoint::CONFIG_FILE))
         .with_context(|| format!("{} does not look like a run folder", dir.display()))?;
     let env_name = cli.env.clone().unwrap_or(config.env.clone());
     start_python_if_needed(&env_name, cli.python_venv.as_deref())?;

@@ -41,7 +41,7 @@ impl Policy {
     pub fn load(dir: &Path, device: &Device) -> Result<Self, TrainError> {
         let dir = &checkpoint::resolve(dir)?;
         crate::checksums::verify(dir)?;
-        let config = TrainConfig::load(&dir.join(CONFIG_FILE))?;
+        let config = TrainConfig::load_complete(&dir.join(CONFIG_FILE))?;
         let spaces = checkpoint::load_spaces(dir)?;
         let obs_dim = spaces.observation.flat_dim();
         // Weights are overwritten by the file; the init only builds the architecture.

@@ -651,7 +651,7 @@ impl Trainer {
     /// episodes instead; the report lists them.
     pub fn restore(&mut self, dir: &Path) -> Result<RestoreReport, TrainError> {
         crate::checksums::verify(dir)?;
-        let mut saved = TrainConfig::load(&dir.join(ckpt::CONFIG_FILE))?;
+        let mut saved = TrainConfig::load_complete(&dir.join(ckpt::CONFIG_FILE))?;
         // The same task through another implementation (`Hopper` saved, `gym:Hopper` now) is
         // the same config; whether the env states fit is for the envs to say.
         if critic_envs::task_id(&saved.env) == critic_envs::task_id(&self.config.env) {

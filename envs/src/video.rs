@@ -48,6 +48,16 @@ pub fn every_nth(frames: &[Frame], n: usize) -> Vec<Frame> {
 /// `rgb` does not hold `3 * width * height` bytes, a side over 65535 pixels, `fps = 0`, another
 /// extension, or a failed write.
 pub fn write_gif(path: &Path, frames: &[Frame], fps: u32) -> Result<(), EnvError> {
+    check_gif_path(path)?;
+    let io = |message: String| EnvError::Io(format!("writing GIF {}: {message}", path.display()));
+    let bytes = encode_gif(frames, fps).map_err(io)?;
+    crate::write_atomically(path, &bytes).map_err(|e| io(e.to_string()))
+}
+
+/// Checks that [`write_gif`] may write `path`, before anything is rendered: it must end in
+/// `.gif`, and a file already there must be a GIF (which is replaced); any other file is left
+/// alone, with an error.
+pub fn check_gif_path(path: &Path) -> Result<(), EnvError> {
     let io = |message: String| EnvError::Io(format!("writing GIF {}: {message}", path.display()));
     let extension = path
         .extension()
@@ -64,8 +74,18 @@ pub fn write_gif(path: &Path, frames: &[Frame], fps: u32) -> Result<(), EnvError
             }
         )));
     }
-    let bytes = encode_gif(frames, fps).map_err(io)?;
-    crate::write_atomically(path, &bytes).map_err(|e| io(e.to_string()))
+    if let Ok(mut file) = std::fs::File::open(path) {
+        use std::io::Read;
+        let mut magic = [0u8; 4];
+        if file.read_exact(&mut magic).is_err() || &magic != b"GIF8" {
+            return Err(io(
+                "a file that is not a GIF is already there; not replacing it (give another \
+                 path, or remove the file)"
+                    .into(),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The bytes of the GIF [`write_gif`] writes.

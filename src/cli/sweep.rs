@@ -150,30 +150,50 @@ fn lock(dir: &Path) -> Result<std::fs::File> {
     Ok(file)
 }
 
+/// Whether the folder `dir` has this grid's manifest; `false` without a manifest, an error
+/// naming the grid it holds when it has another's.
+fn holds_this_grid(dir: &Path, grid: &Grid) -> Result<bool> {
+    let path = dir.join(MANIFEST_FILE);
+    if !path.is_file() {
+        return Ok(false);
+    }
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    let old: Manifest = serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{} is not a sweep manifest; give another --out",
+            path.display()
+        )
+    })?;
+    if old.grid != *grid {
+        let g = &old.grid;
+        let sets: Vec<String> = g
+            .sets
+            .iter()
+            .map(|a| format!("--set {}={}", a.key, a.values.join(",")))
+            .collect();
+        bail!(
+            "{} holds another sweep (its grid: --envs {} --algos {} --seeds {} --total-steps {}{}); repeat that sweep's command to continue it, or give another --out for this one",
+            dir.display(),
+            g.envs.join(","),
+            g.algos.join(","),
+            g.seeds
+                .iter()
+                .map(u64::to_string)
+                .collect::<Vec<_>>()
+                .join(","),
+            g.total_steps
+                .map_or("(each preset's)".to_string(), |t| t.to_string()),
+            sets.iter().map(|s| format!(" {s}")).collect::<String>()
+        );
+    }
+    Ok(true)
+}
+
 /// Creates the sweep folder with its manifest and configs, or checks that the folder's
 /// manifest is this grid's.
 fn prepare(dir: &Path, grid: &Grid, manifest: &Manifest, configs: &[String]) -> Result<()> {
-    let path = dir.join(MANIFEST_FILE);
-    if path.is_file() {
-        let text = std::fs::read_to_string(&path)
-            .with_context(|| format!("cannot read {}", path.display()))?;
-        let old: Manifest = serde_json::from_str(&text).with_context(|| {
-            format!(
-                "{} is not a sweep manifest; give another --out",
-                path.display()
-            )
-        })?;
-        if old.grid != *grid {
-            bail!(
-                "{} holds another sweep (its grid: envs {:?}, algos {:?}, seeds {:?}, total steps {:?}, sets {:?}); repeat that sweep's command to continue it, or give another --out for this one",
-                dir.display(),
-                old.grid.envs,
-                old.grid.algos,
-                old.grid.seeds,
-                old.grid.total_steps,
-                old.grid.sets
-            );
-        }
+    if holds_this_grid(dir, grid)? {
         return Ok(());
     }
     // Empty but for the lock this sweep holds.
@@ -193,7 +213,7 @@ fn prepare(dir: &Path, grid: &Grid, manifest: &Manifest, configs: &[String]) -> 
     }
     // The manifest last: a folder with a manifest has all its configs.
     let json = serde_json::to_string_pretty(manifest).expect("manifest serialises");
-    critic::checkpoint::write_durably(&path, json.as_bytes())?;
+    critic::checkpoint::write_durably(&dir.join(MANIFEST_FILE), json.as_bytes())?;
     Ok(())
 }
 
@@ -277,6 +297,8 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
         .clone()
         .unwrap_or_else(|| Path::new("sweeps").join(grid.default_folder_name()));
     if args.dry_run {
+        // Refused as the sweep itself would refuse it.
+        holds_this_grid(&dir, &grid)?;
         for (run, plan) in manifest.runs.iter().zip(&planned) {
             let run_dir = dir.join(&run.dir);
             let state = match todo(&run_dir) {
@@ -423,7 +445,13 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
                 );
             } else if signalled > 0 {
                 stopped_runs += 1;
-                say(&bar, format!("stopped {} at {steps} env steps", run.name));
+                let at = match read_status(&run_dir) {
+                    Some(s) if s.state == RunState::Stopped => {
+                        format!("with a checkpoint at {} env steps", s.checkpoint_env_steps)
+                    }
+                    _ => "before its first checkpoint".to_string(),
+                };
+                say(&bar, format!("stopped {} {at}", run.name));
             } else {
                 failed.push(run.name.clone());
                 say(

@@ -154,6 +154,7 @@ impl RunFolder {
         file.set_len(0)
             .and_then(|()| write!(file, "{}", std::process::id()))
             .map_err(|e| io("write", &path, e))?;
+        remove_leftover_temporaries(dir);
         Ok(Self {
             dir: dir.to_path_buf(),
             _lock: file,
@@ -207,6 +208,21 @@ pub fn create_fresh_run_dir(root: &Path, config: &TrainConfig) -> Result<PathBuf
         }
     }
     unreachable!("some suffix is free")
+}
+
+/// Removes the temporary files (`.NAME.tmp-PID`) that an atomic write killed before its rename
+/// left in `dir` (a kill -9 during the learning-curve redraw, say). Only for a folder whose
+/// lock this process holds, so no other process is writing them.
+fn remove_leftover_temporaries(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.starts_with('.') && name.contains(".tmp-") && entry.path().is_file() {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
 }
 
 /// How long [`RunFolder`] waits for a lock that is held. A process of this program that forks a

@@ -133,8 +133,18 @@ pub fn resume(
     on_iteration: impl FnMut(&Trainer, &IterationStats),
 ) -> Result<RunSummary, TrainError> {
     config.validate()?;
+    if checkpoint::is_checkpoint_name(out_dir) {
+        let run_dir = out_dir.parent().and_then(Path::parent).unwrap_or(out_dir);
+        return Err(TrainError::Setup(format!(
+            "{} is a checkpoint folder of the run folder {}: resume the run folder (`critic \
+             --resume {}`), which continues from its latest checkpoint",
+            out_dir.display(),
+            run_dir.display(),
+            run_dir.display()
+        )));
+    }
     let folder = RunFolder::open(out_dir)?;
-    let saved = TrainConfig::load(&out_dir.join(CONFIG_FILE))?;
+    let saved = TrainConfig::load_complete(&out_dir.join(CONFIG_FILE))?;
     check_resume_config(out_dir, &saved, config)?;
     let pointer_missing = checkpoint::latest_is_missing(out_dir);
     let latest = checkpoint::latest(out_dir)?;
@@ -196,11 +206,13 @@ pub fn resume(
         .unwrap_or(0);
     if done >= config.iterations() {
         return Err(TrainError::Setup(format!(
-            "{} has finished: it trained its total_steps = {} ({done} iterations); pass \
-             --total-steps larger than {} to train it further",
+            "{} has finished: it trained {} env steps ({done} iterations of {}) for its \
+             total_steps = {}; pass a --total-steps larger than {} to train it further",
             out_dir.display(),
+            done * saved.batch_size() as u64,
+            saved.batch_size(),
             saved.total_steps,
-            saved.total_steps
+            done * saved.batch_size() as u64
         )));
     }
     let mut trainer = make_trainer(config)?;
