@@ -188,6 +188,48 @@ extern "C" fn on_sweep_gone(_: libc::c_int) {
     STOP.store(true, Ordering::SeqCst);
 }
 
+/// How long a stop request waits for the iteration under way to end (and its checkpoint to be
+/// saved) before the process leaves it, keeping the run's latest complete checkpoint.
+const STOP_GRACE: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// Honours a stop request ([`STOP`]) within [`STOP_GRACE`] even when the iteration under way
+/// is long (a long update or evaluation): past the grace, says so, marks the run `stopped` in
+/// `status.json` (at its latest complete checkpoint, which the next `--resume` continues from)
+/// and exits with status 130, as a stop does.
+fn stop_within_grace_once_asked(run_dir: PathBuf) {
+    std::thread::spawn(move || {
+        while !STOP.load(Ordering::SeqCst) {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        std::thread::sleep(STOP_GRACE);
+        let status = critic::run::read_status(&run_dir);
+        let at = status.as_ref().map_or(0, |s| s.checkpoint_iteration);
+        eprintln!(
+            "\nthe iteration under way did not end within {} s of the stop request: leaving it; \
+             {} keeps its latest complete checkpoint (iteration {at}); continue with `critic \
+             --resume {}`",
+            STOP_GRACE.as_secs(),
+            run_dir.display(),
+            run_dir.display()
+        );
+        if let Some(mut status) = status.filter(|s| s.state == critic::run::RunState::Running) {
+            status.state = critic::run::RunState::Stopped;
+            status.notes.push(format!(
+                "stopped during a long iteration, {} s after the stop request; the iterations \
+                 after the checkpoint (iteration {at}) are trained again on resume",
+                STOP_GRACE.as_secs()
+            ));
+            if let Ok(json) = serde_json::to_string_pretty(&status) {
+                let _ = critic::checkpoint::write_durably(
+                    &run_dir.join(critic::run::STATUS_FILE),
+                    json.as_bytes(),
+                );
+            }
+        }
+        std::process::exit(130);
+    });
+}
+
 /// For a run started by `critic sweep`: stop (with a checkpoint) when the sweep dies, however
 /// it dies (a kill -9 included). The sweep asks the kernel for [`SWEEP_GONE_SIGNAL`] at its
 /// death, which may come more than once; if the sweep died before this handler was installed,
@@ -252,6 +294,7 @@ fn main() -> Result<()> {
 
     let stop = &STOP;
     watch_for_the_sweeps_end();
+    stop_within_grace_once_asked(out.clone());
     ctrlc::set_handler(move || {
         if STOP.swap(true, Ordering::SeqCst) {
             eprintln!(
@@ -261,7 +304,9 @@ fn main() -> Result<()> {
             std::process::exit(130);
         }
         eprintln!(
-            "\nstopping: finishing this iteration and saving a checkpoint (again to quit now)"
+            "\nstopping: finishing this iteration and saving a checkpoint (again to quit now; \
+             an iteration that takes more than {} s more is left, keeping the latest checkpoint)",
+            STOP_GRACE.as_secs()
         );
     })
     .context("cannot install the signal handler")?;

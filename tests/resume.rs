@@ -452,3 +452,50 @@ fn two_processes_on_one_out_folder_never_mix() {
     assert_eq!(config.seed, winners[0] as u64 + 1);
     assert_eq!(rows(&run).len(), 5);
 }
+
+/// A stop request during a very long iteration (here an evaluation of 100,000 episodes) is
+/// honoured within the grace of a few seconds, keeping the latest complete checkpoint.
+#[test]
+fn a_stop_during_a_long_evaluation_is_honoured_within_the_grace() {
+    let dir = tempfile::tempdir().unwrap();
+    // Pendulum's episodes always take 200 steps: 20M steps of evaluation.
+    let mut c = config("Pendulum-v1", 4, 1);
+    c.eval_every = 2 * c.batch_size() as u64;
+    c.eval_episodes = 100_000;
+    let cfg = write_config(dir.path(), &c);
+    let run = dir.path().join("run");
+    let child = Command::new(env!("CARGO_BIN_EXE_critic"))
+        .args([
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The first iteration is logged and checkpointed; the second evaluates for a long time.
+    while rows_logged(&run) < 1 || critic::checkpoint::latest(&run).ok().flatten().is_none() {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    let asked = std::time::Instant::now();
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(asked.elapsed() < std::time::Duration::from_secs(30));
+    assert!(err.contains("did not end within"), "{err}");
+    let status = critic::run::read_status(&run).unwrap();
+    assert_eq!(status.state, critic::run::RunState::Stopped);
+    assert_eq!(status.checkpoint_iteration, 1);
+    let latest = critic::checkpoint::latest(&run).unwrap().unwrap();
+    assert_eq!(critic::checkpoint::iteration_of(&latest), Some(1));
+}
+
+fn rows_logged(run: &Path) -> usize {
+    std::fs::read_to_string(run.join("progress.csv"))
+        .map_or(0, |t| t.lines().count().saturating_sub(1))
+}
