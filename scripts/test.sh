@@ -46,6 +46,8 @@ DOCS_RS=1 cargo check --release -p critic --no-default-features --features cuda
 # This file is compiled out when the feature is on, so the workspace run above skips it.
 cargo test --release -p critic-envs --no-default-features --test gymnasium_disabled
 cargo build --release --workspace --benches --features "$features"
+# `critic sweep --launcher slurm` against a real one-node Slurm (SKIPPED without root/apt-get).
+bash scripts/slurm-test.sh "$features"
 
 # Without Python support (this replaces target/release/critic; the next cargo test relinks it).
 # The backends and one bench come along only so that every dependency is built with the same

@@ -259,6 +259,7 @@ fn main() -> Result<()> {
         Some("bench") => return cli::bench::main(std::env::args().skip(2)),
         Some("bench-memory") => return cli::bench_memory::main(std::env::args().skip(2)),
         Some("sweep") => return cli::sweep::main(std::env::args().skip(2)),
+        Some("sweep-task") => return cli::sweep::task_main(std::env::args().skip(2)),
         Some("plot") => return cli::plot::main(std::env::args().skip(2)),
         _ => {}
     }

@@ -113,6 +113,21 @@ pub struct Manifest {
     pub grid: Grid,
     /// The runs, in the order they are started.
     pub runs: Vec<ManifestRun>,
+    /// The Slurm job arrays submitted for the runs (`critic sweep --launcher slurm`), oldest
+    /// first.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub slurm_jobs: Vec<SlurmJob>,
+}
+
+/// One job array submitted to Slurm for some of a sweep's runs.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SlurmJob {
+    /// The job id `sbatch` gave.
+    pub job_id: String,
+    /// The runs it holds, by index in [`Manifest::runs`] (its array task ids).
+    pub runs: Vec<usize>,
+    /// Its batch script, relative to the sweep folder.
+    pub script: String,
 }
 
 /// One run as the manifest lists it.
@@ -330,6 +345,7 @@ impl Grid {
     /// The manifest of these runs.
     pub fn manifest(&self, runs: &[PlannedRun]) -> Manifest {
         Manifest {
+            slurm_jobs: Vec::new(),
             grid: self.clone(),
             runs: runs
                 .iter()

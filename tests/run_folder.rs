@@ -205,34 +205,26 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
 
     let actor = checkpoint.join("actor.bpk");
     let bytes = std::fs::read(&actor).unwrap();
-    for (what, content) in [
-        ("truncated", &bytes[..bytes.len() / 2]),
-        ("zero-byte", &[][..]),
-        ("garbage", &b"not a burnpack file"[..]),
-    ] {
-        std::fs::write(&actor, content).unwrap();
-        let err = Policy::load(&out, &device)
-            .err()
-            .unwrap_or_else(|| panic!("a {what} actor loads"))
-            .to_string();
-        assert!(err.contains("actor.bpk"), "{what}: {err}");
-    }
+    let broken_actors_are_named = || {
+        for (what, content) in [
+            ("truncated", &bytes[..bytes.len() / 2]),
+            ("zero-byte", &[][..]),
+            ("garbage", &b"not a burnpack file"[..]),
+        ] {
+            std::fs::write(&actor, content).unwrap();
+            let err = Policy::load(&out, &device)
+                .err()
+                .unwrap_or_else(|| panic!("a {what} actor loads"))
+                .to_string();
+            assert!(err.contains("actor.bpk"), "{what}: {err}");
+        }
+    };
+    broken_actors_are_named();
 
     // The checksums named the file each time; without them (a checkpoint of an older critic)
     // the loaders themselves still do.
     std::fs::remove_file(checkpoint.join(critic::checksums::CHECKSUMS_FILE)).unwrap();
-    for (what, content) in [
-        ("truncated", &bytes[..bytes.len() / 2]),
-        ("zero-byte", &[][..]),
-        ("garbage", &b"not a burnpack file"[..]),
-    ] {
-        std::fs::write(&actor, content).unwrap();
-        let err = Policy::load(&out, &device)
-            .err()
-            .unwrap_or_else(|| panic!("a {what} actor loads"))
-            .to_string();
-        assert!(err.contains("actor.bpk"), "{what}: {err}");
-    }
+    broken_actors_are_named();
 
     // Another architecture: the actor of a run with other hidden layers.
     let other = dir.path().join("other");

@@ -218,7 +218,25 @@ fn an_interrupted_sweep_reruns_only_what_is_left() {
         "{stderr}"
     );
     assert_eq!(state(&second), Some(critic::run::RunState::Stopped));
+    // The line names where the run's checkpoint is, not the steps its CSV shows.
+    let at = critic::run::read_status(&second)
+        .unwrap()
+        .checkpoint_env_steps;
+    assert!(
+        stderr.contains(&format!(
+            "stopped vpg1-CartPole-v1-seed2 with a checkpoint at {at} env steps"
+        )),
+        "{stderr}"
+    );
     assert!(!dir.join("runs/vpg1-CartPole-v1-seed3").exists());
+    // Plotting a sweep that is not done: the finished runs, saying which were left out.
+    let plots = tmp.path().join("plots");
+    let (code, _, stderr) = critic(&["plot", &out, "--out", plots.to_str().unwrap()]);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stderr.contains("plotting the 1 finished runs; left out 1 that have not finished"),
+        "{stderr}"
+    );
 
     let (code, stdout, stderr) = critic(&args);
     assert_eq!(code, 0, "{stdout}\n{stderr}");
@@ -323,25 +341,32 @@ fn bad_sweep_and_plot_input_gets_clear_errors() {
     }
 }
 
-/// Runs long enough to be killed mid-way: CartPole VPG-50, 2M env steps each.
+/// A sweep whose runs last long enough to be killed mid-way: CartPole VPG-50, 2M env steps
+/// each, two at once, into `out`.
+fn long_sweep_command(out: &Path) -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_critic"));
+    cmd.args([
+        "sweep",
+        "--envs",
+        "CartPole-v1",
+        "--algos",
+        "vpg:50",
+        "--seeds",
+        "1-2",
+    ])
+    .args([
+        "--total-steps",
+        "2000000",
+        "--set",
+        "checkpoint_every=1000000",
+    ])
+    .args(["--jobs", "2", "--no-plot", "--out", out.to_str().unwrap()]);
+    cmd
+}
+
+/// [`long_sweep_command`], started.
 fn long_sweep(out: &Path) -> std::process::Child {
-    Command::new(env!("CARGO_BIN_EXE_critic"))
-        .args([
-            "sweep",
-            "--envs",
-            "CartPole-v1",
-            "--algos",
-            "vpg:50",
-            "--seeds",
-            "1-2",
-        ])
-        .args([
-            "--total-steps",
-            "2000000",
-            "--set",
-            "checkpoint_every=1000000",
-        ])
-        .args(["--jobs", "2", "--no-plot", "--out", out.to_str().unwrap()])
+    long_sweep_command(out)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -416,25 +441,7 @@ fn a_second_sweep_on_a_folder_in_use_is_refused_at_once() {
     let mut first = long_sweep(&out);
     wait_for_rows(&out, 1);
     let started = Instant::now();
-    let second = Command::new(env!("CARGO_BIN_EXE_critic"))
-        .args([
-            "sweep",
-            "--envs",
-            "CartPole-v1",
-            "--algos",
-            "vpg:50",
-            "--seeds",
-            "1-2",
-        ])
-        .args([
-            "--total-steps",
-            "2000000",
-            "--set",
-            "checkpoint_every=1000000",
-        ])
-        .args(["--jobs", "2", "--no-plot", "--out", out.to_str().unwrap()])
-        .output()
-        .unwrap();
+    let second = long_sweep_command(&out).output().unwrap();
     let err = String::from_utf8_lossy(&second.stderr);
     assert!(!second.status.success(), "{err}");
     assert!(
@@ -446,4 +453,46 @@ fn a_second_sweep_on_a_folder_in_use_is_refused_at_once() {
     unsafe { libc::kill(first.id() as i32, libc::SIGINT) };
     let status = first.wait().unwrap();
     assert_eq!(status.code(), Some(130));
+}
+
+#[test]
+fn sweep_task_runs_one_run_by_index_and_does_nothing_for_a_finished_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("sw");
+    let out = dir.to_str().unwrap();
+    let mut args = vec![
+        "sweep",
+        "--algos",
+        "vpg:1",
+        "--seeds",
+        "1-2",
+        "--no-plot",
+        "--out",
+        out,
+    ];
+    args.extend(TINY);
+    // The grid's folder, without running anything: a dry run of the Slurm launcher needs no
+    // Slurm while no job was submitted.
+    let (code, _, stderr) = critic(&[&args[..], &["--jobs", "1"]].concat());
+    assert_eq!(code, 0, "{stderr}");
+    let run0 = dir.join(&manifest(&dir).runs[0].dir);
+    std::fs::remove_dir_all(&run0).unwrap();
+    // Task 0 trains its run again from the start, as a Slurm task would.
+    let (code, _, stderr) = critic(&["sweep-task", out, "0"]);
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(state(&run0), Some(critic::run::RunState::Finished));
+    let (code, stdout, _) = critic(&["sweep-task", out, "0"]);
+    assert!(
+        code == 0 && stdout.contains("finished; nothing to do"),
+        "{stdout}"
+    );
+    let (code, _, stderr) = critic(&["sweep-task", out, "7"]);
+    assert!(
+        code != 0 && stderr.contains("has 2 runs (0 to 1); there is no run 7"),
+        "{stderr}"
+    );
+    let (code, stdout, stderr) =
+        critic(&[&args[..], &["--launcher", "slurm", "--dry-run"]].concat());
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(stdout.matches("  finished").count(), 2, "{stdout}");
 }

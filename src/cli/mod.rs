@@ -4,4 +4,5 @@
 pub mod bench;
 pub mod bench_memory;
 pub mod plot;
+pub mod slurm;
 pub mod sweep;

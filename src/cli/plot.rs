@@ -32,10 +32,32 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
     draw(&args.dirs, &out, &args.at)
 }
 
+/// The finished runs of `runs`, saying which were left out (running, stopped, failed: a sweep
+/// whose tasks still run); all of them when none has finished.
+fn only_finished(runs: Vec<critic::results::RunData>) -> Vec<critic::results::RunData> {
+    let finished = |r: &critic::results::RunData| {
+        critic::run::read_status(&r.dir).is_none_or(|s| s.state == critic::run::RunState::Finished)
+    };
+    if !runs.iter().any(finished) {
+        return runs;
+    }
+    let (done, left): (Vec<_>, Vec<_>) = runs.into_iter().partition(finished);
+    if !left.is_empty() {
+        let names: Vec<String> = left.iter().map(|r| r.dir.display().to_string()).collect();
+        eprintln!(
+            "plotting the {} finished runs; left out {} that have not finished (yet): {}",
+            done.len(),
+            left.len(),
+            names.join(", ")
+        );
+    }
+    done
+}
+
 /// Reads the runs under `dirs` and writes the figures and summary into `out`, saying what it
 /// wrote.
 pub fn draw(dirs: &[PathBuf], out: &std::path::Path, at: &[u64]) -> Result<()> {
-    let runs = critic::results::collect_runs(dirs)?;
+    let runs = only_finished(critic::results::collect_runs(dirs)?);
     let groups = critic::results::group_runs(&runs);
     let written = critic::results::write_report(&runs, out, at)?;
     let envs = critic::results::envs_of(&groups);

@@ -57,6 +57,13 @@ pub struct SweepArgs {
     /// List the runs the grid expands to, with where each stands, and exit.
     #[arg(long)]
     dry_run: bool,
+    /// Where the runs run: `local` processes, or `slurm`: one Slurm job array, a task per run
+    /// (see the --partition, --time, --cpus-per-task, --max-running, --signal-lead and
+    /// --sbatch-arg options).
+    #[arg(long, default_value = "local", value_parser = ["local", "slurm"])]
+    launcher: String,
+    #[command(flatten)]
+    slurm: super::slurm::SlurmArgs,
 }
 
 /// What a run of the sweep needs at the start.
@@ -109,7 +116,7 @@ fn say(bar: &ProgressBar, line: impl AsRef<str>) {
 }
 
 /// The last `n` lines of a log file.
-fn tail(path: &Path, n: usize) -> String {
+pub(crate) fn tail(path: &Path, n: usize) -> String {
     let text = std::fs::read_to_string(path).unwrap_or_default();
     let lines: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty()).collect();
     lines[lines.len().saturating_sub(n)..].join("\n    ")
@@ -217,16 +224,16 @@ fn prepare(dir: &Path, grid: &Grid, manifest: &Manifest, configs: &[String]) -> 
     Ok(())
 }
 
-/// Starts `run` as a `critic` process on one compute thread, in its own process group (so a
-/// Ctrl-C in the terminal reaches only the sweep, which passes it on once), that gets SIGTERM
-/// (checkpoint and stop) if the sweep dies.
-fn spawn(
+/// The `critic` command that trains `run` of the sweep in `dir` (starts it, or with `resume`
+/// resumes it) with its envs on `threads` threads (1: in the training thread, without overlap:
+/// these change only the speed), its output appended to the run's log.
+fn run_command(
     dir: &Path,
     run: &critic::sweep::ManifestRun,
     resume: bool,
     venv: Option<&Path>,
-) -> Result<Child> {
-    use std::os::unix::process::CommandExt;
+    threads: u32,
+) -> Result<Command> {
     let exe = std::env::current_exe().context("cannot find the critic binary")?;
     let log_path = dir.join(LOGS_DIR).join(format!("{}.log", run.name));
     let log = std::fs::OpenOptions::new()
@@ -244,16 +251,31 @@ fn spawn(
             .arg("--out")
             .arg(&run_dir);
     }
-    // One compute thread: the envs step in the training thread, with no overlap thread.
-    cmd.args(["--env-threads", "1", "--overlap", "false"])
+    // With one thread the envs step in the training thread, with no overlap thread.
+    let overlap = if threads > 1 { "true" } else { "false" };
+    cmd.args(["--env-threads", &threads.to_string(), "--overlap", overlap])
         .env("RAYON_NUM_THREADS", "1")
         .stdin(Stdio::null())
         .stdout(log.try_clone()?)
-        .stderr(log)
-        .process_group(0);
+        .stderr(log);
     if let Some(venv) = venv {
         cmd.arg("--python-venv").arg(venv);
     }
+    Ok(cmd)
+}
+
+/// Starts `run` as a `critic` process on one compute thread, in its own process group (so a
+/// Ctrl-C in the terminal reaches only the sweep, which passes it on once), that checkpoints and
+/// stops if the sweep dies.
+fn spawn(
+    dir: &Path,
+    run: &critic::sweep::ManifestRun,
+    resume: bool,
+    venv: Option<&Path>,
+) -> Result<Child> {
+    use std::os::unix::process::CommandExt;
+    let mut cmd = run_command(dir, run, resume, venv, 1)?;
+    cmd.process_group(0);
     // The run stops with a checkpoint when this sweep dies, even by kill -9: the kernel sends
     // it SWEEP_GONE_SIGNAL, which it takes as one request to stop however often it comes (not
     // SIGTERM, which as a second signal would mean "quit now"). It ignores the signal until its
@@ -269,6 +291,71 @@ fn spawn(
     }
     cmd.spawn()
         .with_context(|| format!("cannot start the run {}", run.name))
+}
+
+/// `critic sweep-task DIR INDEX`: what one Slurm array task runs. Trains run INDEX of the sweep
+/// in DIR: starts it, resumes it from its latest checkpoint, or exits 0 at once when it has
+/// finished. Replaces this process with the run's `critic` (so signals reach it directly),
+/// whose output is appended to the run's log; it takes SIGUSR1 from the batch script as one
+/// request to checkpoint and stop.
+#[derive(Parser, Debug)]
+#[command(name = "critic sweep-task")]
+pub struct TaskArgs {
+    /// The sweep folder.
+    dir: PathBuf,
+    /// The run's index in the sweep's manifest (the array task id).
+    index: usize,
+    /// Threads the run's envs step on.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
+    threads: u32,
+    /// The Python venv, for envs that need Gymnasium.
+    #[arg(long, value_name = "PATH")]
+    python_venv: Option<PathBuf>,
+}
+
+/// `critic sweep-task ...` (see [`TaskArgs`]).
+pub fn task_main(args: impl IntoIterator<Item = String>) -> Result<()> {
+    use std::os::unix::process::CommandExt;
+    let args = TaskArgs::parse_from(std::iter::once("critic sweep-task".to_string()).chain(args));
+    let path = args.dir.join(MANIFEST_FILE);
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "cannot read {}: is {} a sweep folder?",
+            path.display(),
+            args.dir.display()
+        )
+    })?;
+    let manifest: Manifest = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a sweep manifest", path.display()))?;
+    let Some(run) = manifest.runs.get(args.index) else {
+        bail!(
+            "the sweep in {} has {} runs (0 to {}); there is no run {}",
+            args.dir.display(),
+            manifest.runs.len(),
+            manifest.runs.len().saturating_sub(1),
+            args.index
+        );
+    };
+    let resume = match todo(&args.dir.join(&run.dir)) {
+        Todo::Done => {
+            println!("{}: finished; nothing to do", run.name);
+            return Ok(());
+        }
+        Todo::Resume => true,
+        Todo::Start => false,
+    };
+    let mut cmd = run_command(
+        &args.dir,
+        run,
+        resume,
+        args.python_venv.as_deref(),
+        args.threads,
+    )?;
+    // The batch script is this process's parent, and stays the run's (see crate::SWEEP_PID_VAR).
+    // SAFETY: getppid has no preconditions.
+    cmd.env(crate::SWEEP_PID_VAR, unsafe { libc::getppid() }.to_string());
+    let error = cmd.exec();
+    Err(error).with_context(|| format!("cannot start the run {}", run.name))
 }
 
 pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
@@ -298,7 +385,11 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
         .unwrap_or_else(|| Path::new("sweeps").join(grid.default_folder_name()));
     if args.dry_run {
         // Refused as the sweep itself would refuse it.
-        holds_this_grid(&dir, &grid)?;
+        if holds_this_grid(&dir, &grid)? && args.launcher == "slurm" {
+            let text = std::fs::read_to_string(dir.join(MANIFEST_FILE))?;
+            let manifest: Manifest = serde_json::from_str(&text)?;
+            return super::slurm::report(&dir, &manifest).map(|_| ());
+        }
         for (run, plan) in manifest.runs.iter().zip(&planned) {
             let run_dir = dir.join(&run.dir);
             let state = match todo(&run_dir) {
@@ -323,6 +414,12 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let _lock = lock(&dir)?;
     prepare(&dir, &grid, &manifest, &configs)?;
+    if args.launcher == "slurm" {
+        // The manifest on disk, with the jobs submitted before.
+        let text = std::fs::read_to_string(dir.join(MANIFEST_FILE))?;
+        let manifest: Manifest = serde_json::from_str(&text)?;
+        return super::slurm::submit(&dir, &manifest, &args.slurm, args.python_venv.as_deref());
+    }
 
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let jobs = args

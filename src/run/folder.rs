@@ -142,17 +142,28 @@ impl RunFolder {
             .truncate(false)
             .open(&path)
             .map_err(|e| io("create the lock file", &path, e))?;
-        if !try_flock_for(&file, LOCK_GRACE) {
-            let pid = std::fs::read_to_string(&path).unwrap_or_default();
-            return Err(TrainError::Io(format!(
-                "{} is in use by another critic process (pid {}); wait for it to finish or \
-                 stop it first",
+        match try_flock_for(&file, LOCK_GRACE) {
+            Lock::Taken => {}
+            Lock::Held => {
+                let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                return Err(TrainError::Io(format!(
+                    "{} is in use by another critic process (pid {}); wait for it to finish or \
+                     stop it first",
+                    dir.display(),
+                    holder.trim()
+                )));
+            }
+            Lock::Unsupported(e) => eprintln!(
+                "warning: the filesystem of {} does not support file locks ({e}): critic cannot \
+                 stop a second process from training into this run folder at the same time; \
+                 make sure only one does (the lock file names the last one: {})",
                 dir.display(),
-                pid.trim()
-            )));
+                path.display()
+            ),
         }
+        // The holder, for the message above: its pid and, for a shared filesystem, its host.
         file.set_len(0)
-            .and_then(|()| write!(file, "{}", std::process::id()))
+            .and_then(|()| write!(file, "{} on {}", std::process::id(), hostname()))
             .map_err(|e| io("write", &path, e))?;
         remove_leftover_temporaries(dir);
         Ok(Self {
@@ -232,19 +243,47 @@ fn remove_leftover_temporaries(dir: &Path) {
 /// run holds it far longer and is still refused.
 const LOCK_GRACE: std::time::Duration = std::time::Duration::from_secs(2);
 
-/// `flock(LOCK_EX | LOCK_NB)` on `file`, retried for up to `grace`; whether it was taken.
-fn try_flock_for(file: &std::fs::File, grace: std::time::Duration) -> bool {
+/// What a lock attempt found.
+enum Lock {
+    Taken,
+    /// Another process holds it.
+    Held,
+    /// The filesystem has no file locks (some network filesystems): the error.
+    Unsupported(std::io::Error),
+}
+
+/// `flock(LOCK_EX | LOCK_NB)` on `file`, retried for up to `grace` while another process
+/// holds it.
+fn try_flock_for(file: &std::fs::File, grace: std::time::Duration) -> Lock {
     let start = std::time::Instant::now();
     loop {
         // SAFETY: flock on a file descriptor we own.
         if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
-            return true;
+            return Lock::Taken;
+        }
+        let error = std::io::Error::last_os_error();
+        if matches!(
+            error.raw_os_error(),
+            Some(libc::ENOLCK | libc::EOPNOTSUPP | libc::ENOSYS)
+        ) {
+            return Lock::Unsupported(error);
         }
         if start.elapsed() >= grace {
-            return false;
+            return Lock::Held;
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
+}
+
+/// This machine's host name (`?` where it cannot be read).
+fn hostname() -> String {
+    let mut buf = [0u8; 256];
+    // SAFETY: gethostname writes at most buf.len() bytes into buf.
+    if unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) } != 0 {
+        return "?".into();
+    }
+    let end = buf.iter().position(|b| *b == 0).unwrap_or(buf.len());
+    String::from_utf8_lossy(&buf[..end]).into_owned()
 }
 
 #[cfg(test)]

@@ -1,0 +1,309 @@
+//! `critic sweep --launcher slurm`: a sweep's runs as one Slurm job array, a task per run.
+//!
+//! The sweep folder must be on a filesystem every node sees, and the `critic` binary (and the
+//! Python venv, for Gymnasium envs) at the same path on every node. `critic sweep ... --launcher
+//! slurm` writes `slurm/sweep-N.sbatch` (readable, editable, submittable by hand) and submits it
+//! with `sbatch`: one array task per run that is neither finished nor queued, each running
+//! `critic sweep-task DIR INDEX`, which starts that run or resumes it from its latest checkpoint
+//! and exits 0 at once for a finished one. The job ids go into `sweep.json`.
+//!
+//! Time limits and preemption lose nothing: the script asks for SIGTERM `--signal-lead`
+//! seconds before the limit (`--signal=B:TERM@LEAD`) and passes it on to the run as one stop
+//! request; the run checkpoints and exits 130, and the script requeues its task, which resumes
+//! the run bit for bit. `scancel --signal=TERM` and `scontrol requeue` of a running task go the
+//! same way. Rerunning the same `critic sweep` command reports where each run stands (from the
+//! run folders' `status.json` and `squeue`) and submits only the runs that are neither finished
+//! nor queued.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+
+use anyhow::{Context, Result, bail};
+use critic::run::{RunState, read_status};
+use critic::sweep::{MANIFEST_FILE, Manifest, SlurmJob};
+
+/// The options of the Slurm launcher.
+#[derive(clap::Args, Debug, Clone)]
+pub struct SlurmArgs {
+    /// Slurm: the partition (`#SBATCH --partition`; default: the cluster's default).
+    #[arg(long, value_name = "NAME")]
+    partition: Option<String>,
+    /// Slurm: the time limit of each task, as sbatch takes it (`--time`, e.g. 4:00:00).
+    #[arg(long, value_name = "TIME")]
+    time: Option<String>,
+    /// Slurm: CPUs per task, the run's threads (its envs step on them, `--env-threads`).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
+    cpus_per_task: u32,
+    /// Slurm: the most tasks running at once (the array's `%N`).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    max_running: Option<u32>,
+    /// Slurm: seconds before the time limit at which a task is told to checkpoint and requeue.
+    #[arg(long, default_value_t = 180, value_parser = clap::value_parser!(u32).range(1..=65535))]
+    signal_lead: u32,
+    /// Slurm: an argument passed to sbatch as it is (repeatable), e.g. --sbatch-arg=--mem=4G.
+    #[arg(long = "sbatch-arg", value_name = "ARG", allow_hyphen_values = true)]
+    sbatch_args: Vec<String>,
+}
+
+/// Where a run of a submitted sweep stands.
+#[derive(Clone, Debug, PartialEq)]
+enum Standing {
+    Finished,
+    Running,
+    Pending,
+    /// Its run stopped with an error; the end of its log.
+    Failed(String),
+    /// Stopped (a signal, a time limit) or killed, and not queued: to resubmit.
+    Stopped,
+    /// Never started and not queued.
+    Missing,
+}
+
+impl Standing {
+    fn label(&self) -> String {
+        match self {
+            Standing::Finished => "finished".into(),
+            Standing::Running => "running".into(),
+            Standing::Pending => "pending".into(),
+            Standing::Failed(log) => format!("failed:\n    {log}"),
+            Standing::Stopped => "stopped, not queued".into(),
+            Standing::Missing => "missing (not started, not queued)".into(),
+        }
+    }
+
+    fn queued(&self) -> bool {
+        matches!(self, Standing::Running | Standing::Pending)
+    }
+}
+
+/// The array tasks of `jobs` that Slurm still holds, by run index: `true` when running.
+fn queued_tasks(jobs: &[SlurmJob]) -> Result<BTreeMap<usize, bool>> {
+    let mut out = BTreeMap::new();
+    if jobs.is_empty() {
+        return Ok(out);
+    }
+    let ids: Vec<&str> = jobs.iter().map(|j| j.job_id.as_str()).collect();
+    let output = Command::new("squeue")
+        .args(["-h", "-r", "-o", "%i %T", "-j", &ids.join(",")])
+        .output()
+        .context("cannot run squeue (is Slurm's client on PATH, and SLURM_CONF set?)")?;
+    // squeue fails for job ids it no longer knows; then none of them is queued.
+    let text = String::from_utf8_lossy(&output.stdout);
+    for line in text.lines() {
+        let mut fields = line.split_whitespace();
+        let (Some(id), Some(state)) = (fields.next(), fields.next()) else {
+            continue;
+        };
+        let Some((job, task)) = id.split_once('_') else {
+            continue;
+        };
+        let Ok(task) = task.parse::<usize>() else {
+            continue;
+        };
+        if !jobs.iter().any(|j| j.job_id == job) {
+            continue;
+        }
+        let active = matches!(
+            state,
+            "RUNNING" | "COMPLETING" | "CONFIGURING" | "SUSPENDED"
+        );
+        let waiting = matches!(
+            state,
+            "PENDING" | "REQUEUED" | "REQUEUE_HOLD" | "REQUEUE_FED"
+        );
+        if active || waiting {
+            out.insert(task, active);
+        }
+    }
+    Ok(out)
+}
+
+fn standing(dir: &Path, manifest: &Manifest, queued: &BTreeMap<usize, bool>, i: usize) -> Standing {
+    let run = &manifest.runs[i];
+    let run_dir = dir.join(&run.dir);
+    let status = read_status(&run_dir);
+    if status
+        .as_ref()
+        .is_some_and(|s| s.state == RunState::Finished)
+    {
+        return Standing::Finished;
+    }
+    match queued.get(&i) {
+        Some(true) => return Standing::Running,
+        Some(false) => return Standing::Pending,
+        None => {}
+    }
+    match status.map(|s| s.state) {
+        Some(RunState::Failed) => {
+            let log = dir
+                .join(critic::sweep::LOGS_DIR)
+                .join(format!("{}.log", run.name));
+            Standing::Failed(super::sweep::tail(&log, 4))
+        }
+        Some(_) => Standing::Stopped,
+        None => Standing::Missing,
+    }
+}
+
+/// Single-quotes `s` for bash.
+fn quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', r"'\''"))
+}
+
+/// The batch script of one job array over the runs `indices` of the sweep in `dir`.
+fn script(
+    dir: &Path,
+    exe: &Path,
+    indices: &[usize],
+    args: &SlurmArgs,
+    venv: Option<&Path>,
+) -> String {
+    let list: Vec<String> = indices.iter().map(usize::to_string).collect();
+    let throttle = args.max_running.map_or(String::new(), |n| format!("%{n}"));
+    let logs = dir.join(critic::sweep::LOGS_DIR);
+    let mut s = String::from("#!/usr/bin/env bash\n");
+    s +=
+        "# Written by `critic sweep --launcher slurm`: a task per run of the sweep folder below.\n";
+    s += "# Edit it and submit it by hand with `sbatch` if you like.\n";
+    s += "#SBATCH --job-name=critic-sweep\n";
+    s += &format!("#SBATCH --array={}{throttle}\n", list.join(","));
+    s += &format!("#SBATCH --cpus-per-task={}\n", args.cpus_per_task);
+    if let Some(t) = &args.time {
+        s += &format!("#SBATCH --time={t}\n");
+    }
+    if let Some(p) = &args.partition {
+        s += &format!("#SBATCH --partition={p}\n");
+    }
+    s += "#SBATCH --requeue\n#SBATCH --open-mode=append\n";
+    s += &format!("#SBATCH --signal=B:TERM@{}\n", args.signal_lead);
+    s += &format!("#SBATCH --output={}/slurm-%A_%a.out\n", logs.display());
+    for a in &args.sbatch_args {
+        s += &format!("#SBATCH {a}\n");
+    }
+    s += &format!(
+        r#"
+# The run takes SIGUSR1 as one request to checkpoint and stop, however often it comes (so a
+# SIGTERM that Slurm also sends it never counts as a second, "quit now" one).
+{exe} sweep-task {dir} "$SLURM_ARRAY_TASK_ID" --threads {threads}{venv} &
+child=$!
+signalled=0
+trap 'signalled=1; kill -USR1 "$child" 2>/dev/null' TERM
+wait "$child"
+code=$?
+while kill -0 "$child" 2>/dev/null; do
+    wait "$child"
+    code=$?
+done
+if [ "$signalled" = 1 ] && [ "$code" = 130 ]; then
+    # A time limit or a preemption: the run saved a checkpoint; requeue this task to resume it.
+    scontrol requeue "${{SLURM_ARRAY_JOB_ID}}_${{SLURM_ARRAY_TASK_ID}}"
+fi
+exit "$code"
+"#,
+        exe = quote(&exe.display().to_string()),
+        dir = quote(&dir.display().to_string()),
+        threads = args.cpus_per_task,
+        venv = venv.map_or(String::new(), |v| format!(
+            " --python-venv {}",
+            quote(
+                &std::path::absolute(v)
+                    .unwrap_or(v.to_path_buf())
+                    .display()
+                    .to_string()
+            )
+        ))
+    );
+    s
+}
+
+/// Prints where each run of the sweep in `dir` stands (from its `status.json` and Slurm's
+/// queue); returns the runs that are neither finished nor queued.
+pub fn report(dir: &Path, manifest: &Manifest) -> Result<Vec<usize>> {
+    let queued = queued_tasks(&manifest.slurm_jobs)?;
+    let mut todo = Vec::new();
+    let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
+    for (i, run) in manifest.runs.iter().enumerate() {
+        let s = standing(dir, manifest, &queued, i);
+        println!("{}  {}", run.name, s.label());
+        *counts
+            .entry(match s {
+                Standing::Finished => "finished",
+                Standing::Running => "running",
+                Standing::Pending => "pending",
+                Standing::Failed(_) => "failed",
+                Standing::Stopped => "stopped",
+                Standing::Missing => "missing",
+            })
+            .or_default() += 1;
+        if !(s == Standing::Finished || s.queued()) {
+            todo.push(i);
+        }
+    }
+    let summary: Vec<String> = counts.iter().map(|(k, n)| format!("{n} {k}")).collect();
+    eprintln!(
+        "sweep {}: {} runs: {}",
+        dir.display(),
+        manifest.runs.len(),
+        summary.join(", ")
+    );
+    Ok(todo)
+}
+
+/// Reports where each run of the sweep in `dir` stands and submits the runs that are neither
+/// finished nor queued as one job array, recording its job id in the manifest.
+pub fn submit(
+    dir: &Path,
+    manifest: &Manifest,
+    args: &SlurmArgs,
+    venv: Option<&Path>,
+) -> Result<()> {
+    let dir = &std::path::absolute(dir).context("cannot make the sweep folder's path absolute")?;
+    let todo = report(dir, manifest)?;
+    if todo.is_empty() {
+        eprintln!("nothing to submit: every run is finished or queued");
+        return Ok(());
+    }
+    let exe = std::env::current_exe().context("cannot find the critic binary")?;
+    let slurm_dir = dir.join("slurm");
+    std::fs::create_dir_all(&slurm_dir)
+        .with_context(|| format!("cannot create {}", slurm_dir.display()))?;
+    let path = slurm_dir.join(format!("sweep-{}.sbatch", manifest.slurm_jobs.len() + 1));
+    critic::checkpoint::write_durably(&path, script(dir, &exe, &todo, args, venv).as_bytes())?;
+    let out = Command::new("sbatch")
+        .arg("--parsable")
+        .arg(&path)
+        .output()
+        .context("cannot run sbatch (is Slurm's client on PATH, and SLURM_CONF set?)")?;
+    if !out.status.success() {
+        bail!(
+            "sbatch refused {}: {}",
+            path.display(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let job_id = text
+        .trim()
+        .split(';')
+        .next()
+        .unwrap_or_default()
+        .to_string();
+    if job_id.is_empty() || !job_id.bytes().all(|b| b.is_ascii_digit()) {
+        bail!("sbatch printed {text:?}, not a job id");
+    }
+    let mut manifest = manifest.clone();
+    manifest.slurm_jobs.push(SlurmJob {
+        job_id: job_id.clone(),
+        runs: todo.clone(),
+        script: format!("slurm/{}", path.file_name().unwrap().to_string_lossy()),
+    });
+    let json = serde_json::to_string_pretty(&manifest).expect("manifest serialises");
+    critic::checkpoint::write_durably(&dir.join(MANIFEST_FILE), json.as_bytes())?;
+    println!(
+        "submitted job {job_id}: {} tasks ({}); rerun this command to see where they stand",
+        todo.len(),
+        path.display()
+    );
+    Ok(())
+}
