@@ -163,7 +163,11 @@ pub trait PolicyUpdate {
         let plan = self.plan(batch.len, rng);
         let (mut actor, mut critic) = agent.split();
         let actor = self.update_actor(&mut actor, batch, &plan);
-        UpdateStats::of_halves(actor, self.update_critic(&mut critic, batch, &plan))
+        let stats = UpdateStats::of_halves(actor, self.update_critic(&mut critic, batch, &plan));
+        // The optimizer's steps left dead nodes in Burn's autodiff graph (see
+        // `crate::nn::release_graph`).
+        crate::nn::release_graph(&batch.obs.device());
+        stats
     }
 }
 
