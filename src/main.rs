@@ -230,10 +230,12 @@ fn stop_within_grace_once_asked(run_dir: PathBuf) {
     });
 }
 
-/// For a run started by `critic sweep`: stop (with a checkpoint) when the sweep dies, however
-/// it dies (a kill -9 included). The sweep asks the kernel for [`SWEEP_GONE_SIGNAL`] at its
-/// death, which may come more than once; if the sweep died before this handler was installed,
-/// the parent pid tells.
+/// For a run started by `critic sweep` (locally or as a Slurm task): stop (with a checkpoint)
+/// when the sweep dies, however it dies (a kill -9 included). The sweep asks the kernel for
+/// [`SWEEP_GONE_SIGNAL`] at its death, which may come more than once; if the sweep died before
+/// this handler was installed, the parent pid tells. SIGTERM, too, is one stop request however
+/// often it comes (a batch system may deliver it to the run directly and through its batch
+/// script); SIGINT keeps its meaning, a second one quits at once (a sweep's second Ctrl-C).
 fn watch_for_the_sweeps_end() {
     let Some(sweep_pid) = std::env::var(SWEEP_PID_VAR)
         .ok()
@@ -247,6 +249,7 @@ fn watch_for_the_sweeps_end() {
         action.sa_sigaction = on_sweep_gone as *const () as usize;
         libc::sigemptyset(&mut action.sa_mask);
         libc::sigaction(SWEEP_GONE_SIGNAL, &action, std::ptr::null_mut());
+        libc::sigaction(libc::SIGTERM, &action, std::ptr::null_mut());
         if libc::getppid() != sweep_pid {
             STOP.store(true, Ordering::SeqCst);
         }
@@ -294,7 +297,6 @@ fn main() -> Result<()> {
     };
 
     let stop = &STOP;
-    watch_for_the_sweeps_end();
     stop_within_grace_once_asked(out.clone());
     ctrlc::set_handler(move || {
         if STOP.swap(true, Ordering::SeqCst) {
@@ -311,6 +313,8 @@ fn main() -> Result<()> {
         );
     })
     .context("cannot install the signal handler")?;
+    // After ctrlc's handlers: a sweep's run takes SIGTERM as its own kind of stop request.
+    watch_for_the_sweeps_end();
 
     let total = config.iterations() * config.batch_size() as u64;
     let bar = ProgressBar::new(total);

@@ -227,6 +227,8 @@ fn sigterm_saves_a_checkpoint_and_exits_130() {
 #[test]
 fn the_sweeps_death_however_often_signalled_stops_a_run_once_with_a_checkpoint() {
     stops_with_a_checkpoint_at(&[SWEEP_GONE, SWEEP_GONE, SWEEP_GONE], true);
+    // A batch system may send SIGTERM to the run itself as well as through its batch script.
+    stops_with_a_checkpoint_at(&[libc::SIGTERM, SWEEP_GONE, libc::SIGTERM], true);
 }
 
 /// Starts a run (as a sweep's run with `as_sweep_run`), sends it `signals` once it has logged

@@ -255,9 +255,16 @@ fn a_task_cancelled_with_sigterm_or_past_its_time_limit_is_requeued_and_ends_as_
         rows_logged(&run) > 2
     });
     slurm("scancel", &["--signal=TERM", "--full", &task]);
+    // The run's log says it stopped with a checkpoint (its status may already say `running`
+    // again: Slurm can restart a requeued task at once).
+    let log = cancelled
+        .join("logs")
+        .join(format!("{}.log", manifest(&cancelled).runs[0].name));
+    let logged = || std::fs::read_to_string(&log).unwrap_or_default();
     wait_until("the stop", Duration::from_secs(120), || {
-        critic::run::read_status(&run).is_some_and(|s| s.state == critic::run::RunState::Stopped)
+        logged().contains("checkpoint saved")
     });
+    assert!(!logged().contains("interrupted twice"), "{}", logged());
     std::thread::sleep(Duration::from_secs(2));
     release(&task);
     wait_for_jobs(&cancelled, Duration::from_secs(600));
