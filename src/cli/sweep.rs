@@ -122,56 +122,49 @@ pub(crate) fn tail(path: &Path, n: usize) -> String {
     lines[lines.len().saturating_sub(n)..].join("\n    ")
 }
 
-/// The lock file of a sweep folder, held (`flock`) by the sweep that runs its grid.
-const LOCK_FILE: &str = ".lock";
+/// Takes the lock of the sweep folder `dir` (its `.lock`, as a run folder's) for as long as
+/// the returned value lives, or refuses at once, naming the process that holds it: two sweeps
+/// on one folder would each take the other's runs for failures.
+fn lock(dir: &Path) -> Result<critic::run::FolderLock> {
+    Ok(critic::run::FolderLock::take(
+        dir,
+        Duration::ZERO,
+        |holder| {
+            let pid = holder.split_whitespace().next().unwrap_or("?");
+            format!(
+                "{} is in use by another critic sweep (pid {holder}); wait for it to finish, or \
+             stop it (Ctrl-C in its terminal, or kill -INT {pid}) and rerun this command",
+                dir.display()
+            )
+        },
+    )?)
+}
 
-/// Takes the lock of the sweep folder `dir` for as long as the returned file is open, or
-/// refuses at once, naming the process that holds it: two sweeps on one folder would each take
-/// the other's runs for failures.
-fn lock(dir: &Path) -> Result<std::fs::File> {
-    use std::io::{Read, Seek, Write};
-    use std::os::fd::AsRawFd;
-    let path = dir.join(LOCK_FILE);
-    let mut file = std::fs::OpenOptions::new()
-        .read(true)
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(&path)
-        .with_context(|| format!("cannot open {}", path.display()))?;
-    // SAFETY: flock on a file descriptor we own.
-    if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
-        let mut pid = String::new();
-        let _ = file.read_to_string(&mut pid);
-        bail!(
-            "{} is in use by another critic sweep (pid {}); wait for it to finish, or stop it \
-             (Ctrl-C in its terminal, or kill -INT {}) and rerun this command",
-            dir.display(),
-            pid.trim(),
-            pid.trim()
-        );
-    }
-    file.set_len(0)?;
-    file.rewind()?;
-    write!(file, "{}", std::process::id())?;
-    Ok(file)
+/// The manifest of the sweep folder `dir`.
+fn read_manifest(dir: &Path) -> Result<Manifest> {
+    let path = dir.join(MANIFEST_FILE);
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!(
+            "cannot read {}: is {} a sweep folder?",
+            path.display(),
+            dir.display()
+        )
+    })?;
+    serde_json::from_str(&text).with_context(|| {
+        format!(
+            "{} is not a sweep manifest; give another --out",
+            path.display()
+        )
+    })
 }
 
 /// Whether the folder `dir` has this grid's manifest; `false` without a manifest, an error
 /// naming the grid it holds when it has another's.
 fn holds_this_grid(dir: &Path, grid: &Grid) -> Result<bool> {
-    let path = dir.join(MANIFEST_FILE);
-    if !path.is_file() {
+    if !dir.join(MANIFEST_FILE).is_file() {
         return Ok(false);
     }
-    let text = std::fs::read_to_string(&path)
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    let old: Manifest = serde_json::from_str(&text).with_context(|| {
-        format!(
-            "{} is not a sweep manifest; give another --out",
-            path.display()
-        )
-    })?;
+    let old = read_manifest(dir)?;
     if old.grid != *grid {
         let g = &old.grid;
         let sets: Vec<String> = g
@@ -204,7 +197,8 @@ fn prepare(dir: &Path, grid: &Grid, manifest: &Manifest, configs: &[String]) -> 
         return Ok(());
     }
     // Empty but for the lock this sweep holds.
-    if dir.is_dir() && std::fs::read_dir(dir)?.any(|e| e.is_ok_and(|e| e.file_name() != LOCK_FILE))
+    if dir.is_dir()
+        && std::fs::read_dir(dir)?.any(|e| e.is_ok_and(|e| e.file_name() != critic::run::LOCK_FILE))
     {
         bail!(
             "{} exists and is not a sweep folder (it has no {MANIFEST_FILE}); give another --out",
@@ -317,16 +311,7 @@ pub struct TaskArgs {
 pub fn task_main(args: impl IntoIterator<Item = String>) -> Result<()> {
     use std::os::unix::process::CommandExt;
     let args = TaskArgs::parse_from(std::iter::once("critic sweep-task".to_string()).chain(args));
-    let path = args.dir.join(MANIFEST_FILE);
-    let text = std::fs::read_to_string(&path).with_context(|| {
-        format!(
-            "cannot read {}: is {} a sweep folder?",
-            path.display(),
-            args.dir.display()
-        )
-    })?;
-    let manifest: Manifest = serde_json::from_str(&text)
-        .with_context(|| format!("{} is not a sweep manifest", path.display()))?;
+    let manifest = read_manifest(&args.dir)?;
     let Some(run) = manifest.runs.get(args.index) else {
         bail!(
             "the sweep in {} has {} runs (0 to {}); there is no run {}",
@@ -386,9 +371,7 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
     if args.dry_run {
         // Refused as the sweep itself would refuse it.
         if holds_this_grid(&dir, &grid)? && args.launcher == "slurm" {
-            let text = std::fs::read_to_string(dir.join(MANIFEST_FILE))?;
-            let manifest: Manifest = serde_json::from_str(&text)?;
-            return super::slurm::report(&dir, &manifest).map(|_| ());
+            return super::slurm::report(&dir, &read_manifest(&dir)?).map(|_| ());
         }
         for (run, plan) in manifest.runs.iter().zip(&planned) {
             let run_dir = dir.join(&run.dir);
@@ -416,8 +399,7 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
     prepare(&dir, &grid, &manifest, &configs)?;
     if args.launcher == "slurm" {
         // The manifest on disk, with the jobs submitted before.
-        let text = std::fs::read_to_string(dir.join(MANIFEST_FILE))?;
-        let manifest: Manifest = serde_json::from_str(&text)?;
+        let manifest = read_manifest(&dir)?;
         return super::slurm::submit(&dir, &manifest, &args.slurm, args.python_venv.as_deref());
     }
 

@@ -80,8 +80,8 @@ pub fn killed_note(checkpoint_iteration: u64) -> String {
 /// A run folder this process holds the lock of.
 pub struct RunFolder {
     dir: PathBuf,
-    /// Held open: the `flock` lasts as long as the file is open (and ends if the process dies).
-    _lock: File,
+    /// Held: the `flock` lasts as long as the file is open (and ends if the process dies).
+    _lock: FolderLock,
 }
 
 fn io(what: &str, path: &Path, e: impl std::fmt::Display) -> TrainError {
@@ -134,41 +134,17 @@ impl RunFolder {
     }
 
     fn lock(dir: &Path) -> Result<Self, TrainError> {
-        let path = dir.join(LOCK_FILE);
-        let mut file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(false)
-            .open(&path)
-            .map_err(|e| io("create the lock file", &path, e))?;
-        match try_flock_for(&file, LOCK_GRACE) {
-            Lock::Taken => {}
-            Lock::Held => {
-                let holder = std::fs::read_to_string(&path).unwrap_or_default();
-                return Err(TrainError::Io(format!(
-                    "{} is in use by another critic process (pid {}); wait for it to finish or \
-                     stop it first",
-                    dir.display(),
-                    holder.trim()
-                )));
-            }
-            Lock::Unsupported(e) => eprintln!(
-                "warning: the filesystem of {} does not support file locks ({e}): critic cannot \
-                 stop a second process from training into this run folder at the same time; \
-                 make sure only one does (the lock file names the last one: {})",
-                dir.display(),
-                path.display()
-            ),
-        }
-        // The holder, for the message above: its pid and, for a shared filesystem, its host.
-        file.set_len(0)
-            .and_then(|()| write!(file, "{} on {}", std::process::id(), hostname()))
-            .map_err(|e| io("write", &path, e))?;
+        let lock = FolderLock::take(dir, LOCK_GRACE, |holder| {
+            format!(
+                "{} is in use by another critic process (pid {holder}); wait for it to finish \
+                 or stop it first",
+                dir.display()
+            )
+        })?;
         remove_leftover_temporaries(dir);
         Ok(Self {
             dir: dir.to_path_buf(),
-            _lock: file,
+            _lock: lock,
         })
     }
 
@@ -242,6 +218,51 @@ fn remove_leftover_temporaries(dir: &Path) {
 /// one that spawned a child at that moment, can hold the lock for that instant. A real second
 /// run holds it far longer and is still refused.
 const LOCK_GRACE: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// The lock of a folder (its [`LOCK_FILE`], `flock`ed) for as long as this value lives, and
+/// however the process ends: a run folder's ([`RunFolder`]) or a sweep folder's. The file
+/// names its holder, `PID on HOST`, for the message a second process gets.
+pub struct FolderLock {
+    _file: File,
+}
+
+impl FolderLock {
+    /// Takes the lock of `dir`, waiting up to `grace` while another process holds it; then
+    /// an error with the message `held` makes of the holder the lock file names (`PID on
+    /// HOST`). On a filesystem without file locks, warns and goes on.
+    pub fn take(
+        dir: &Path,
+        grace: std::time::Duration,
+        held: impl FnOnce(&str) -> String,
+    ) -> Result<Self, TrainError> {
+        let path = dir.join(LOCK_FILE);
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .open(&path)
+            .map_err(|e| io("create the lock file", &path, e))?;
+        match try_flock_for(&file, grace) {
+            Lock::Taken => {}
+            Lock::Held => {
+                let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                return Err(TrainError::Io(held(holder.trim())));
+            }
+            Lock::Unsupported(e) => eprintln!(
+                "warning: the filesystem of {} does not support file locks ({e}): critic cannot \
+                 stop a second process from using this folder at the same time; make sure only \
+                 one does (the lock file names the last one: {})",
+                dir.display(),
+                path.display()
+            ),
+        }
+        file.set_len(0)
+            .and_then(|()| write!(file, "{} on {}", std::process::id(), hostname()))
+            .map_err(|e| io("write", &path, e))?;
+        Ok(Self { _file: file })
+    }
+}
 
 /// What a lock attempt found.
 enum Lock {

@@ -23,8 +23,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 pub use folder::{
-    LOCK_FILE, RunFolder, RunState, RunStatus, STATUS_FILE, create_fresh_run_dir, is_locked,
-    killed_note, read_status, was_killed,
+    FolderLock, LOCK_FILE, RunFolder, RunState, RunStatus, STATUS_FILE, create_fresh_run_dir,
+    is_locked, killed_note, read_status, was_killed,
 };
 
 use crate::checkpoint::{self, CONFIG_FILE, write_durably};
