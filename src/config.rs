@@ -11,7 +11,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::algo::{Algo, Ppo, Vpg};
-use crate::device::Backend;
+use crate::device::DeviceSpec;
 use crate::nn::{ActorConfig, CriticConfig};
 
 /// The most parallel envs a run may have.
@@ -122,8 +122,8 @@ pub struct TrainConfig {
     /// Write a TensorBoard event file into the run folder (every `progress.csv` column as a
     /// scalar against env steps, and this config as text).
     pub tensorboard: bool,
-    /// Backend to compute on.
-    pub device: Backend,
+    /// The backend and device to compute on.
+    pub device: DeviceSpec,
     /// Threads for the CPU backend's kernels (0: one per core; at most
     /// [`MAX_CPU_THREADS`]). One is fastest for the paper's `[64, 64]` networks at batch 2048:
     /// thread hand-offs cost more than they save (`cargo bench --bench vpg_update`). Larger
@@ -169,7 +169,7 @@ impl Default for TrainConfig {
             eval_max_episode_steps: 0,
             checkpoint_every: 100_000,
             tensorboard: true,
-            device: Backend::Flex,
+            device: DeviceSpec::Flex,
             cpu_threads: 1,
             env_threads: 0,
             overlap: true,
@@ -446,7 +446,7 @@ impl TrainConfig {
         if self.normalize_advantages {
             let batch = self.batch_size();
             let smallest = match &self.algo {
-                Algo::Vpg(_) => batch,
+                Algo::Vpg(_) | Algo::Custom(_) => batch,
                 Algo::Ppo(p) if batch.is_multiple_of(p.minibatch_size) => p.minibatch_size,
                 Algo::Ppo(p) => (batch % p.minibatch_size).min(p.minibatch_size),
             };
@@ -456,7 +456,7 @@ impl TrainConfig {
                      normalises, but {} has one of {smallest} (batch {batch}): change \
                      num_envs, num_steps or algo.minibatch_size, or turn it off",
                     match &self.algo {
-                        Algo::Vpg(_) => "the batch",
+                        Algo::Vpg(_) | Algo::Custom(_) => "the batch",
                         Algo::Ppo(_) => "a minibatch",
                     }
                 ));
@@ -815,7 +815,7 @@ mod tests {
                     eval_max_episode_steps: every.2,
                     checkpoint_every: every.3,
                     tensorboard,
-                    device: Backend::Flex,
+                    device: DeviceSpec::Flex,
                     cpu_threads,
                     env_threads,
                     overlap,

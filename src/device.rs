@@ -13,7 +13,7 @@
 //!
 //! Every build accepts every name; a backend that was not compiled in is refused at start-up
 //! with the feature to rebuild with, and one that has no device at run time (no Vulkan adapter,
-//! no NVIDIA driver) is refused at start-up too ([`Backend::open`]), never at the first tensor
+//! no NVIDIA driver) is refused at start-up too ([`DeviceSpec::open`]), never at the first tensor
 //! operation. Burn's `fusion` and `autotune` stay off: runs must repeat bit for bit.
 
 use std::fmt;
@@ -24,7 +24,7 @@ use serde::{Deserialize, Serialize};
 /// A backend and device critic can run on (see the module docs for the names).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(try_from = "String", into = "String")]
-pub enum Backend {
+pub enum DeviceSpec {
     /// Burn's pure-Rust `flex` CPU backend.
     #[default]
     Flex,
@@ -72,36 +72,36 @@ fn quietly<T>(f: impl FnOnce() -> T + std::panic::UnwindSafe) -> std::thread::Re
     result
 }
 
-impl fmt::Display for Backend {
+impl fmt::Display for DeviceSpec {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            Backend::Flex => write!(f, "flex"),
-            Backend::NdArray => write!(f, "ndarray"),
-            Backend::Wgpu(WgpuAdapter::Default) => write!(f, "wgpu"),
-            Backend::Wgpu(WgpuAdapter::Cpu) => write!(f, "wgpu:cpu"),
-            Backend::Wgpu(WgpuAdapter::Discrete(n)) => write!(f, "wgpu:{n}"),
-            Backend::Cuda(0) => write!(f, "cuda"),
-            Backend::Cuda(n) => write!(f, "cuda:{n}"),
+            DeviceSpec::Flex => write!(f, "flex"),
+            DeviceSpec::NdArray => write!(f, "ndarray"),
+            DeviceSpec::Wgpu(WgpuAdapter::Default) => write!(f, "wgpu"),
+            DeviceSpec::Wgpu(WgpuAdapter::Cpu) => write!(f, "wgpu:cpu"),
+            DeviceSpec::Wgpu(WgpuAdapter::Discrete(n)) => write!(f, "wgpu:{n}"),
+            DeviceSpec::Cuda(0) => write!(f, "cuda"),
+            DeviceSpec::Cuda(n) => write!(f, "cuda:{n}"),
         }
     }
 }
 
-impl From<Backend> for String {
-    fn from(b: Backend) -> Self {
+impl From<DeviceSpec> for String {
+    fn from(b: DeviceSpec) -> Self {
         b.to_string()
     }
 }
 
-impl TryFrom<String> for Backend {
+impl TryFrom<String> for DeviceSpec {
     type Error = String;
     fn try_from(s: String) -> Result<Self, String> {
-        Backend::parse(&s)
+        DeviceSpec::parse(&s)
     }
 }
 
 /// Why a backend cannot be used.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-pub enum BackendError {
+pub enum DeviceError {
     /// The backend's cargo feature is off in this build.
     #[error(
         "device `{device}`: critic was built without the `{feature}` feature; rebuild with `--features {feature}`"
@@ -124,7 +124,7 @@ pub enum BackendError {
     },
 }
 
-impl Backend {
+impl DeviceSpec {
     /// Names accepted on the command line and in config files (`N` is a device index).
     pub const NAMES: [&'static str; 7] = [
         "flex", "cpu", "ndarray", "wgpu", "wgpu:cpu", "wgpu:N", "cuda[:N]",
@@ -136,17 +136,17 @@ impl Backend {
         let index = |s: &str| s.parse::<usize>().ok();
         Ok(match name.split_once(':') {
             None => match name {
-                "flex" | "cpu" => Backend::Flex,
-                "ndarray" => Backend::NdArray,
-                "wgpu" => Backend::Wgpu(WgpuAdapter::Default),
-                "cuda" => Backend::Cuda(0),
+                "flex" | "cpu" => DeviceSpec::Flex,
+                "ndarray" => DeviceSpec::NdArray,
+                "wgpu" => DeviceSpec::Wgpu(WgpuAdapter::Default),
+                "cuda" => DeviceSpec::Cuda(0),
                 _ => return Err(unknown(name)),
             },
-            Some(("wgpu", "cpu")) => Backend::Wgpu(WgpuAdapter::Cpu),
+            Some(("wgpu", "cpu")) => DeviceSpec::Wgpu(WgpuAdapter::Cpu),
             Some(("wgpu", n)) if index(n).is_some() => {
-                Backend::Wgpu(WgpuAdapter::Discrete(index(n).unwrap_or(0)))
+                DeviceSpec::Wgpu(WgpuAdapter::Discrete(index(n).unwrap_or(0)))
             }
-            Some(("cuda", n)) if index(n).is_some() => Backend::Cuda(index(n).unwrap_or(0)),
+            Some(("cuda", n)) if index(n).is_some() => DeviceSpec::Cuda(index(n).unwrap_or(0)),
             _ => return Err(unknown(name)),
         })
     }
@@ -154,27 +154,27 @@ impl Backend {
     /// The cargo feature that compiles this backend in (`None` for flex, always there).
     pub fn feature(&self) -> Option<&'static str> {
         match self {
-            Backend::Flex => None,
-            Backend::NdArray => Some("ndarray"),
-            Backend::Wgpu(_) => Some("wgpu"),
-            Backend::Cuda(_) => Some("cuda"),
+            DeviceSpec::Flex => None,
+            DeviceSpec::NdArray => Some("ndarray"),
+            DeviceSpec::Wgpu(_) => Some("wgpu"),
+            DeviceSpec::Cuda(_) => Some("cuda"),
         }
     }
 
     /// Whether this build has the backend.
     pub fn is_compiled(&self) -> bool {
         match self {
-            Backend::Flex => true,
-            Backend::NdArray => cfg!(feature = "ndarray"),
-            Backend::Wgpu(_) => cfg!(feature = "wgpu"),
-            Backend::Cuda(_) => cfg!(feature = "cuda"),
+            DeviceSpec::Flex => true,
+            DeviceSpec::NdArray => cfg!(feature = "ndarray"),
+            DeviceSpec::Wgpu(_) => cfg!(feature = "wgpu"),
+            DeviceSpec::Cuda(_) => cfg!(feature = "cuda"),
         }
     }
 
     /// An error unless this build has the backend.
-    pub fn check_compiled(&self) -> Result<(), BackendError> {
+    pub fn check_compiled(&self) -> Result<(), DeviceError> {
         match self.feature() {
-            Some(feature) if !self.is_compiled() => Err(BackendError::NotCompiled {
+            Some(feature) if !self.is_compiled() => Err(DeviceError::NotCompiled {
                 device: self.to_string(),
                 feature,
             }),
@@ -183,16 +183,16 @@ impl Backend {
     }
 
     /// The plain (no-autodiff) device of this backend; lazy: nothing is opened yet (see
-    /// [`Backend::open`]).
-    pub fn device(&self) -> Result<Device, BackendError> {
+    /// [`DeviceSpec::open`]).
+    pub fn device(&self) -> Result<Device, DeviceError> {
         self.check_compiled()?;
         Ok(match *self {
-            Backend::Flex => Device::flex(),
+            DeviceSpec::Flex => Device::flex(),
             #[cfg(feature = "ndarray")]
             #[allow(deprecated)]
-            Backend::NdArray => Device::ndarray(),
+            DeviceSpec::NdArray => Device::ndarray(),
             #[cfg(feature = "wgpu")]
-            Backend::Wgpu(adapter) => {
+            DeviceSpec::Wgpu(adapter) => {
                 use burn::tensor::DeviceKind;
                 Device::wgpu(match adapter {
                     WgpuAdapter::Default => DeviceKind::DefaultDevice,
@@ -201,7 +201,7 @@ impl Backend {
                 })
             }
             #[cfg(feature = "cuda")]
-            Backend::Cuda(n) => Device::cuda(n),
+            DeviceSpec::Cuda(n) => Device::cuda(n),
             #[allow(unreachable_patterns)]
             _ => unreachable!("check_compiled refused {self}"),
         })
@@ -209,9 +209,9 @@ impl Backend {
 
     /// The device, opened and checked with a small computation, so that a backend without a
     /// device on this machine is refused here with what to install, not later mid-run.
-    pub fn open(&self) -> Result<Device, BackendError> {
+    pub fn open(&self) -> Result<Device, DeviceError> {
         let device = self.device()?;
-        if *self == Backend::Flex {
+        if *self == DeviceSpec::Flex {
             return Ok(device);
         }
         let probe = device.clone();
@@ -235,20 +235,20 @@ impl Backend {
         }
     }
 
-    fn unavailable(&self, reason: String) -> BackendError {
+    fn unavailable(&self, reason: String) -> DeviceError {
         let fix = match self {
-            Backend::Wgpu(_) => {
+            DeviceSpec::Wgpu(_) => {
                 "install a GPU driver with Vulkan support, or Mesa's software Vulkan driver for \
                  the CPU (`apt-get install mesa-vulkan-drivers`, device \"llvmpipe\", then \
                  `--device wgpu:cpu`)"
             }
-            Backend::Cuda(_) => {
+            DeviceSpec::Cuda(_) => {
                 "install the NVIDIA driver and the CUDA toolkit, check `nvidia-smi`, or choose \
                  another device (`--device flex`)"
             }
             _ => "choose another device (`--device flex`)",
         };
-        BackendError::Unavailable {
+        DeviceError::Unavailable {
             device: self.to_string(),
             reason: reason.lines().next().unwrap_or_default().to_string(),
             fix,
@@ -278,11 +278,11 @@ mod tests {
         for name in [
             "flex", "ndarray", "wgpu", "wgpu:cpu", "wgpu:2", "cuda", "cuda:3",
         ] {
-            assert_eq!(Backend::parse(name).unwrap().to_string(), name);
+            assert_eq!(DeviceSpec::parse(name).unwrap().to_string(), name);
         }
-        assert_eq!(Backend::parse("cpu").unwrap(), Backend::Flex);
+        assert_eq!(DeviceSpec::parse("cpu").unwrap(), DeviceSpec::Flex);
         for bad in ["tpu", "wgpu:x", "cuda:", "flex:1", ""] {
-            let err = Backend::parse(bad).unwrap_err();
+            let err = DeviceSpec::parse(bad).unwrap_err();
             assert!(err.contains("known devices"), "{err}");
         }
     }
@@ -290,9 +290,9 @@ mod tests {
     #[test]
     fn a_backend_not_compiled_in_names_its_feature() {
         for b in [
-            Backend::NdArray,
-            Backend::Wgpu(WgpuAdapter::Cpu),
-            Backend::Cuda(0),
+            DeviceSpec::NdArray,
+            DeviceSpec::Wgpu(WgpuAdapter::Cpu),
+            DeviceSpec::Cuda(0),
         ] {
             if !b.is_compiled() {
                 let err = b.device().unwrap_err().to_string();
@@ -304,6 +304,6 @@ mod tests {
                 );
             }
         }
-        assert!(Backend::Flex.open().is_ok());
+        assert!(DeviceSpec::Flex.open().is_ok());
     }
 }

@@ -15,6 +15,10 @@ pub enum TrainError {
     /// An env failed (including a NaN observation or reward).
     #[error(transparent)]
     Env(#[from] EnvError),
+    /// The config's device cannot be used here (its backend was not compiled in, or the
+    /// machine has no such device).
+    #[error(transparent)]
+    Device(#[from] crate::device::DeviceError),
     /// The envs do not fit the config or each other.
     #[error("{0}")]
     Setup(String),

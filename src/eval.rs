@@ -4,7 +4,7 @@ use burn::tensor::Device;
 use critic_envs::{Env, ObsNormalizer};
 
 use crate::error::TrainError;
-use crate::nn::{Actor, Critic};
+use crate::nn::{PolicyNetwork, ValueNetwork};
 use crate::tensor::rows_to_tensor;
 
 /// Results of evaluation episodes run with the deterministic policy (the mean action).
@@ -36,10 +36,10 @@ pub struct EvalSettings {
 
 /// Runs episodes of `env` with the deterministic policy, observations normalised by the
 /// (frozen) `normalizer`.
-pub fn evaluate(
+pub fn evaluate<P: PolicyNetwork, V: ValueNetwork>(
     env: &mut dyn Env,
-    actor: &Actor,
-    critic: &Critic,
+    actor: &P,
+    critic: &V,
     normalizer: Option<&ObsNormalizer>,
     device: &Device,
     settings: EvalSettings,

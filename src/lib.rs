@@ -8,18 +8,15 @@
 //!
 //! ```no_run
 //! use critic::{Algo, TrainConfig, Trainer, Vpg};
-//! use critic::envs::make_vec;
 //!
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
 //! let config = TrainConfig {
-//!     env: "Pendulum-v1".into(),
 //!     algo: Algo::Vpg(Vpg { value_steps: 50 }),
 //!     total_steps: 200_000,
 //!     ..TrainConfig::preset("vpg", "Pendulum-v1")?
 //! };
-//! let envs = make_vec(&config.env, config.num_envs)?; // or VecEnv::new(your envs), no wrappers
-//! let eval = critic::envs::make(&config.env)?; // a Box<dyn Env>; evaluation clips actions itself
-//! let mut trainer = Trainer::new(config, envs, burn::tensor::Device::flex())?.with_eval_env(eval);
+//! // Envs by name (and one for evaluation), on config.device (flex, the CPU, by default).
+//! let mut trainer = Trainer::new(config)?;
 //! trainer.train(|stats| println!("{} steps: {:?}", stats.env_steps, stats.episode_return))?;
 //! // A complete, self-contained checkpoint; `Trainer::restore` continues from it exactly.
 //! trainer.save_checkpoint(std::path::Path::new("my-checkpoint"))?;
@@ -27,12 +24,25 @@
 //! # }
 //! ```
 //!
+//! Your own envs ([`envs::register`], or [`TrainerBuilder::envs`]), networks
+//! ([`TrainerBuilder::networks`], any Burn module implementing [`PolicyNetwork`] and
+//! [`ValueNetwork`]) and update rules ([`TrainerBuilder::update`], an [`UpdateRule`]) get
+//! everything critic's own get: see `examples/` and `docs/library.md`.
+//!
 //! [`run()`] does what the `critic` command does (a run folder with `progress.csv`, crash-safe
-//! checkpoints, `status.json` and a learning curve), and [`resume()`] continues such a run folder
-//! from its latest checkpoint, bit for bit, as `critic --resume` does.
+//! checkpoints, `status.json`, TensorBoard events, and with the `plots` feature a learning
+//! curve), and [`resume()`] continues such a run folder from its latest checkpoint, bit for
+//! bit, as `critic --resume` does; [`run_with`] and [`resume_with`] do the same for a trainer
+//! of your own making.
+//!
+//! Cargo features (none by default: pure-Rust envs on the flex CPU backend, no Python, no
+//! libmujoco): `gymnasium` (Gymnasium envs through an embedded Python), `mujoco` (native
+//! MuJoCo envs, linking libmujoco), `ndarray`, `wgpu`, `vulkan`, `cuda` (other Burn backends),
+//! `plots` (figures).
 #![warn(missing_docs)]
 
 pub mod algo;
+#[doc(hidden)]
 pub mod alloc;
 pub mod buffer;
 pub mod checkpoint;
@@ -47,9 +57,11 @@ pub mod fault;
 pub mod logger;
 pub mod memory;
 pub mod nn;
+#[cfg(feature = "plots")]
 pub mod plot;
 pub mod policy;
 pub mod presets;
+#[cfg(feature = "plots")]
 pub mod results;
 pub mod reward_norm;
 pub mod run;
@@ -60,9 +72,10 @@ pub mod trainer;
 pub use burn;
 pub use critic_envs as envs;
 
-pub use algo::{Algo, Ppo, Vpg};
+pub use algo::{Algo, PolicyUpdate, Ppo, UpdateRule, Vpg};
 pub use config::{ConfigError, TrainConfig};
 pub use error::TrainError;
 pub use policy::{ActMode, Policy};
-pub use run::{RunSummary, resume, run};
-pub use trainer::{IterationStats, RestoreReport, Trainer};
+pub use nn::{NetworkShape, PolicyNetwork, ValueNetwork};
+pub use run::{RunSummary, resume, resume_with, run, run_with};
+pub use trainer::{IterationStats, RestoreReport, Trainer, TrainerBuilder};

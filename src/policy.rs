@@ -11,7 +11,7 @@ use crate::checkpoint::{self, ACTOR_FILE, CONFIG_FILE, CRITIC_FILE, NORMALIZER_F
 use crate::config::TrainConfig;
 use crate::error::TrainError;
 use crate::eval::{EvalSettings, EvalStats, evaluate};
-use crate::nn::{Actor, Critic};
+use crate::nn::{Actor, Critic, NetworkShape, PolicyNetwork, ValueNetwork};
 use crate::tensor::rows_to_tensor;
 
 /// How [`Policy::act`] chooses an action.
@@ -23,10 +23,11 @@ pub enum ActMode {
     Sampled,
 }
 
-/// Actor, critic and frozen normaliser of a finished (or checkpointed) run.
-pub struct Policy {
-    actor: Actor,
-    critic: Critic,
+/// Actor, critic and frozen normaliser of a finished (or checkpointed) run: critic's own
+/// networks ([`Policy::load`]) or yours ([`Policy::load_with`]).
+pub struct Policy<P = Actor, V = Critic> {
+    actor: P,
+    critic: V,
     normalizer: Option<ObsNormalizer>,
     spaces: Spaces,
     obs_dim: usize,
@@ -37,17 +38,48 @@ pub struct Policy {
 
 impl Policy {
     /// Loads the policy of the latest complete checkpoint of the run folder `dir` (or of the
-    /// checkpoint folder `dir`), onto `device` (a plain device).
+    /// checkpoint folder `dir`), onto `device` (a plain device), with critic's own networks
+    /// as the run's `config.toml` describes them.
     pub fn load(dir: &Path, device: &Device) -> Result<Self, TrainError> {
+        Self::load_networks(dir, device, |config, shape| {
+            // Weights are overwritten by the file; the init only builds the architecture.
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+            let actor = (config.actor).init(shape.obs_dim, &shape.action_space, &mut rng, device);
+            let critic = config.critic.init(shape.obs_dim, &mut rng, device);
+            (actor, critic)
+        })
+    }
+}
+
+impl<P: PolicyNetwork, V: ValueNetwork> Policy<P, V> {
+    /// Loads the policy of a run trained with networks of your own
+    /// ([`crate::TrainerBuilder::networks`]): `make` builds them as the run did (the same
+    /// architecture; their weights are then read from the checkpoint), on `shape.device`
+    /// (`device` here).
+    pub fn load_with(
+        dir: &Path,
+        device: &Device,
+        make: impl FnOnce(&NetworkShape) -> (P, V),
+    ) -> Result<Self, TrainError> {
+        Self::load_networks(dir, device, |_, shape| make(shape))
+    }
+
+    fn load_networks(
+        dir: &Path,
+        device: &Device,
+        make: impl FnOnce(&TrainConfig, &NetworkShape) -> (P, V),
+    ) -> Result<Self, TrainError> {
         let dir = &checkpoint::resolve(dir)?;
         crate::checksums::verify(dir)?;
         let config = TrainConfig::load_complete(&dir.join(CONFIG_FILE))?;
         let spaces = checkpoint::load_spaces(dir)?;
         let obs_dim = spaces.observation.flat_dim();
-        // Weights are overwritten by the file; the init only builds the architecture.
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-        let actor = config.actor.init(obs_dim, &spaces.action, &mut rng, device);
-        let critic = config.critic.init(obs_dim, &mut rng, device);
+        let shape = NetworkShape {
+            obs_dim,
+            action_space: spaces.action.clone(),
+            device: device.clone(),
+        };
+        let (actor, critic) = make(&config, &shape);
         let actor = checkpoint::load_module(actor, &dir.join(ACTOR_FILE))?;
         let critic = checkpoint::load_module(critic, &dir.join(CRITIC_FILE))?;
         let normalizer = if config.normalize_observations {
@@ -73,6 +105,16 @@ impl Policy {
             device: device.clone(),
             checkpoint: dir.clone(),
         })
+    }
+
+    /// The policy network.
+    pub fn actor(&self) -> &P {
+        &self.actor
+    }
+
+    /// The value network.
+    pub fn critic(&self) -> &V {
+        &self.critic
     }
 
     /// The action space the policy acts in.

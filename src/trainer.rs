@@ -29,7 +29,6 @@ use std::time::Instant;
 
 use std::path::Path;
 
-use burn::module::Module;
 use burn::optim::OptimizerRecord;
 use burn::tensor::{Device, Tensor, TensorData};
 use critic_envs::{Env, EpisodeStats, ObsNormalizer, Space, VecEnv, VecEnvState};
@@ -37,13 +36,13 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::algo::{Agent, Batch, NonFinite, PolicyUpdate, UpdateStats};
+use crate::algo::{Agent, Algo, Batch, CustomAlgo, NonFinite, PolicyUpdate, UpdateRule, UpdateStats};
 use crate::buffer::{RolloutBuffer, explained_variance};
 use crate::checkpoint::{self as ckpt, RngState, Spaces};
-use crate::config::TrainConfig;
+use crate::config::{ConfigError, TrainConfig};
 pub use crate::error::TrainError;
 use crate::eval::{EvalSettings, EvalStats, evaluate};
-use crate::nn::Actor;
+use crate::nn::{Actor, Critic, NetworkShape, PolicyNetwork, ValueNetwork};
 use crate::reward_norm::RewardNormalizer;
 use crate::tensor::{rows_to_tensor, to_f32s, to_f64s};
 
@@ -107,9 +106,9 @@ struct Ahead {
     collected: Result<Collected, TrainError>,
     /// Seconds it took.
     seconds: f64,
-    /// The envs' state before it, to put back if the run stops first ([`Trainer::pause`]);
-    /// `None` where some env cannot save its state.
-    envs_before: Option<VecEnvState>,
+    /// The envs' state before it: what a checkpoint saves ([`Trainer::save_checkpoint`]), and
+    /// what a stop puts back ([`Trainer::pause`]).
+    envs_before: VecEnvState,
 }
 
 /// RNG streams of a run, all derived from its seed.
@@ -119,13 +118,15 @@ fn rng(seed: u64, stream: u64) -> ChaCha8Rng {
     r
 }
 
-/// Trains an agent on a vector of envs with one config.
-pub struct Trainer {
+/// Trains an agent on a vector of envs with one config: critic's own networks and update rule
+/// ([`Trainer::new`]), or networks, envs and an update rule of yours ([`Trainer::builder`]).
+pub struct Trainer<P = Actor, V = Critic, U = Algo> {
     config: TrainConfig,
     envs: VecEnv,
     eval_env: Option<Box<dyn Env>>,
     normalizer: ObsNormalizer,
-    agent: Agent,
+    agent: Agent<P, V>,
+    update: U,
     device: Device,
     buffer: RolloutBuffer,
     /// Normalised observations the next step acts on, `[num_envs, obs_dim]`.
@@ -149,18 +150,192 @@ pub struct Trainer {
 }
 
 impl Trainer {
-    /// A trainer for `config` on `envs` (which must have `config.num_envs` envs), computing on
-    /// `device` (a plain device; autodiff is switched on here). Resets the envs with the
-    /// config's seed, and steps them on `config.env_threads` threads from now on
-    /// ([`VecEnv::set_threads`]).
-    pub fn new(config: TrainConfig, mut envs: VecEnv, device: Device) -> Result<Self, TrainError> {
+    /// A trainer for `config` with critic's own networks (`config.actor`, `config.critic`) and
+    /// update rule (`config.algo`), on `config.num_envs` envs of `config.env` (made by name,
+    /// [`critic_envs::make_vec`]; envs you [`critic_envs::register`]ed included) and one more
+    /// for evaluation, computing on `config.device`. For your own envs, networks or update
+    /// rule, see [`Trainer::builder`].
+    pub fn new(config: TrainConfig) -> Result<Self, TrainError> {
+        Self::builder(config).build()
+    }
+
+    /// A builder for a trainer of `config`: give it envs ([`TrainerBuilder::envs`]), networks
+    /// ([`TrainerBuilder::networks`]) or an update rule ([`TrainerBuilder::update`]) of your
+    /// own; what you do not give comes from the config as in [`Trainer::new`].
+    pub fn builder(config: TrainConfig) -> TrainerBuilder {
+        TrainerBuilder::new(config)
+    }
+}
+
+/// Makes a [`Trainer`]; see [`Trainer::builder`].
+pub struct TrainerBuilder<P = Actor, V = Critic, U = Algo> {
+    config: TrainConfig,
+    envs: Option<VecEnv>,
+    eval_env: EvalEnv,
+    networks: NetworkFactory<P, V>,
+    update: U,
+    /// A mistake found on the way, reported by [`TrainerBuilder::build`].
+    error: Option<TrainError>,
+}
+
+/// Where the networks come from.
+enum NetworkFactory<P, V> {
+    /// `config.actor` and `config.critic` (only when `P` and `V` are [`Actor`] and [`Critic`]).
+    Config(fn(&TrainConfig, &NetworkShape, &mut ChaCha8Rng) -> (P, V)),
+    /// The caller's.
+    Given(Box<dyn FnOnce(&NetworkShape) -> (P, V)>),
+}
+
+/// The evaluation env of a builder.
+enum EvalEnv {
+    /// One of `config.env`, made by name, when the training envs are too.
+    ByName,
+    Given(Box<dyn Env>),
+    None,
+}
+
+impl TrainerBuilder {
+    fn new(config: TrainConfig) -> Self {
+        let error = match &config.algo {
+            Algo::Custom(custom) => Some(TrainError::Config(ConfigError::Invalid(
+                custom.not_built_in(),
+            ))),
+            _ => None,
+        };
+        Self {
+            update: config.algo.clone(),
+            config,
+            envs: None,
+            eval_env: EvalEnv::ByName,
+            networks: NetworkFactory::Config(|config, shape, rng| {
+                let actor = config
+                    .actor
+                    .init(shape.obs_dim, &shape.action_space, rng, &shape.device);
+                let critic = config.critic.init(shape.obs_dim, rng, &shape.device);
+                (actor, critic)
+            }),
+            error,
+        }
+    }
+}
+
+impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> TrainerBuilder<P, V, U> {
+    /// Trains on `envs` (which must be `config.num_envs` envs) instead of envs made by name.
+    /// They are not wrapped: give them their time limits
+    /// ([`critic_envs::wrappers::TimeLimit`]); the vector clips actions to the bounds itself.
+    /// Without [`TrainerBuilder::eval_env`] such a trainer does not evaluate.
+    pub fn envs(mut self, envs: VecEnv) -> Self {
+        self.envs = Some(envs);
+        if matches!(self.eval_env, EvalEnv::ByName) {
+            self.eval_env = EvalEnv::None;
+        }
+        self
+    }
+
+    /// Evaluates on `env` every `config.eval_every` env steps and at the end (deterministic
+    /// actions, clipped to the bounds).
+    pub fn eval_env(mut self, env: Box<dyn Env>) -> Self {
+        self.eval_env = EvalEnv::Given(env);
+        self
+    }
+
+    /// Trains networks of your own: `make` builds the policy and the value network for the
+    /// envs' [`NetworkShape`], with their parameters on `shape.device`. Burn's initialisers
+    /// draw from that device's RNG, which is seeded with `config.seed` first, so the same seed
+    /// gives the same networks. `config.actor` and `config.critic` are not used (the config
+    /// still records them).
+    pub fn networks<P2: PolicyNetwork, V2: ValueNetwork>(
+        self,
+        make: impl FnOnce(&NetworkShape) -> (P2, V2) + 'static,
+    ) -> TrainerBuilder<P2, V2, U> {
+        TrainerBuilder {
+            config: self.config,
+            envs: self.envs,
+            eval_env: self.eval_env,
+            networks: NetworkFactory::Given(Box::new(make)),
+            update: self.update,
+            error: self.error,
+        }
+    }
+
+    /// Trains with an update rule of your own instead of `config.algo`: the trainer's config
+    /// (and a run folder's `config.toml`) records it as `[algo]` with `name = U2::NAME` and
+    /// the rule's settings, so that a resume can check it is the same rule.
+    pub fn update<U2: UpdateRule>(mut self, rule: U2) -> TrainerBuilder<P, V, U2> {
+        let mut error = self.error.take().filter(|e| {
+            // The only mistake a rule of one's own mends: a config naming a rule not built in.
+            !matches!(e, TrainError::Config(ConfigError::Invalid(m)) if m.starts_with("unknown algo"))
+        });
+        match CustomAlgo::of(&rule) {
+            Ok(custom) => self.config.algo = Algo::Custom(custom),
+            Err(e) => error = error.or(Some(TrainError::Config(ConfigError::Invalid(e)))),
+        }
+        TrainerBuilder {
+            config: self.config,
+            envs: self.envs,
+            eval_env: self.eval_env,
+            networks: self.networks,
+            update: rule,
+            error,
+        }
+    }
+
+    /// The config the trainer will have (with a rule of your own in `algo`).
+    pub fn config(&self) -> &TrainConfig {
+        &self.config
+    }
+
+    /// The config, to change before [`TrainerBuilder::build`] (a resume's env name).
+    pub(crate) fn config_mut(&mut self) -> &mut TrainConfig {
+        &mut self.config
+    }
+
+    /// The trainer: checks the config, opens `config.device`, makes the envs that were not
+    /// given, resets them with the config's seed and builds the networks.
+    pub fn build(self) -> Result<Trainer<P, V, U>, TrainError> {
+        if let Some(error) = self.error {
+            return Err(error);
+        }
+        let config = self.config;
         config.validate()?;
+        let device = config
+            .device
+            .open()
+            .map_err(TrainError::Device)?;
+        let (envs, eval_env) = match (self.envs, self.eval_env) {
+            (Some(envs), EvalEnv::Given(env)) => (envs, Some(env)),
+            (Some(envs), _) => (envs, None),
+            (None, eval) => {
+                let envs = critic_envs::make_vec(&config.env, config.num_envs)?;
+                let eval = match eval {
+                    EvalEnv::Given(env) => Some(env),
+                    EvalEnv::ByName => Some(critic_envs::make(&config.env)?),
+                    EvalEnv::None => None,
+                };
+                (envs, eval)
+            }
+        };
+        Trainer::assemble(config, envs, eval_env, device, self.networks, self.update)
+    }
+}
+
+impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P, V, U> {
+    /// The trainer of [`TrainerBuilder::build`]: resets the envs with the config's seed, and
+    /// steps them on `config.env_threads` threads from now on ([`VecEnv::set_threads`]).
+    fn assemble(
+        config: TrainConfig,
+        mut envs: VecEnv,
+        eval_env: Option<Box<dyn Env>>,
+        device: Device,
+        networks: NetworkFactory<P, V>,
+        update: U,
+    ) -> Result<Self, TrainError> {
         if envs.num_envs() != config.num_envs {
-            return Err(TrainError::Setup(format!(
+            return Err(TrainError::Config(ConfigError::Invalid(format!(
                 "the config asks for num_envs = {} but the vector env has {}",
                 config.num_envs,
                 envs.num_envs()
-            )));
+            ))));
         }
         envs.set_threads(config.env_threads)?;
         let obs_space = envs.observation_space().clone();
@@ -199,11 +374,22 @@ impl Trainer {
             .transpose()?
             .map(std::sync::Arc::new);
         let train_device = device.clone().autodiff();
-        let mut init_rng = rng(config.seed, 0);
-        let actor = config
-            .actor
-            .init(obs_dim, &action_space, &mut init_rng, &train_device);
-        let critic = config.critic.init(obs_dim, &mut init_rng, &train_device);
+        let shape = NetworkShape {
+            obs_dim,
+            action_space: action_space.clone(),
+            device: train_device.clone(),
+        };
+        let (actor, critic) = match networks {
+            NetworkFactory::Config(make) => make(&config, &shape, &mut rng(config.seed, 0)),
+            NetworkFactory::Given(make) => {
+                train_device.seed(config.seed);
+                make(&shape)
+            }
+        };
+        // Parameter ids of their own, the same in every run: the optimizer states of a
+        // checkpoint are keyed by them.
+        let actor = crate::nn::with_sequential_ids(actor, crate::nn::ACTOR_PARAM_IDS);
+        let critic = crate::nn::with_sequential_ids(critic, crate::nn::CRITIC_PARAM_IDS);
         let mut agent = Agent::new(
             actor,
             critic,
@@ -228,9 +414,10 @@ impl Trainer {
             update_rng: rng(config.seed, 2),
             config,
             envs,
-            eval_env: None,
+            eval_env,
             normalizer,
             agent,
+            update,
             device,
             buffer,
             obs,
@@ -245,19 +432,13 @@ impl Trainer {
         })
     }
 
-    /// Evaluates on `env` every `config.eval_every` env steps and at the end.
-    pub fn with_eval_env(mut self, env: Box<dyn Env>) -> Self {
-        self.eval_env = Some(env);
-        self
-    }
-
     /// The run's config.
     pub fn config(&self) -> &TrainConfig {
         &self.config
     }
 
     /// The agent (networks and optimizers).
-    pub fn agent(&self) -> &Agent {
+    pub fn agent(&self) -> &Agent<P, V> {
         &self.agent
     }
 
@@ -308,11 +489,11 @@ impl Trainer {
     /// thread pool; returns when the iteration has finished.
     ///
     /// With `overlap`, the next iteration's rollout may have been collected by then (see the
-    /// module's documentation): [`Trainer::save_checkpoint`] then needs [`Trainer::pause`]
-    /// first.
+    /// module's documentation); [`Trainer::save_checkpoint`] saves the trainer as it was at the
+    /// end of this iteration all the same.
     pub fn iteration(&mut self) -> Result<IterationStats, TrainError> {
         let pool = self.pool.clone();
-        pool.install(|| self.iteration_in_pool(true))
+        pool.install(|| self.iteration_in_pool())
     }
 
     /// Whether the next iteration's rollout has been collected already (`overlap`).
@@ -320,28 +501,16 @@ impl Trainer {
         self.ahead.is_some()
     }
 
-    /// Brings the trainer back to the end of the last iteration it returned, as
-    /// [`Trainer::save_checkpoint`] needs, when the next iteration's rollout has been collected
-    /// already (`overlap`): the envs are put back as they were before it (the next iteration
-    /// collects it again, the same), and `Ok(None)` is returned. Where some env cannot save its
-    /// state, that next iteration is run to its end instead (collecting nothing further ahead),
-    /// and its statistics are returned. Does nothing when nothing was collected ahead.
-    pub fn pause(&mut self) -> Result<Option<IterationStats>, TrainError> {
-        match self.ahead.take() {
-            None => Ok(None),
-            Some(Ahead {
-                envs_before: Some(state),
-                ..
-            }) => {
-                self.envs.load_state(&state, 0)?;
-                Ok(None)
-            }
-            ahead => {
-                self.ahead = ahead;
-                let pool = self.pool.clone();
-                pool.install(|| self.iteration_in_pool(false)).map(Some)
-            }
+    /// Brings the trainer back to the end of the last iteration it returned when the next
+    /// iteration's rollout has been collected already (`overlap`): the envs are put back as
+    /// they were before it (the next iteration collects it again, the same). Does nothing when
+    /// nothing was collected ahead. [`Trainer::save_checkpoint`] does not need it; call it
+    /// before you use [`Trainer::envs`] between iterations.
+    pub fn pause(&mut self) -> Result<(), TrainError> {
+        if let Some(ahead) = self.ahead.take() {
+            self.envs.load_state(&ahead.envs_before, 0)?;
         }
+        Ok(())
     }
 
     /// What the next rollout starts from: the current observations, the observation
@@ -355,7 +524,7 @@ impl Trainer {
         )
     }
 
-    fn iteration_in_pool(&mut self, may_collect_ahead: bool) -> Result<IterationStats, TrainError> {
+    fn iteration_in_pool(&mut self) -> Result<IterationStats, TrainError> {
         let start = Instant::now();
         let (collected, rollout_seconds) = match self.ahead.take() {
             Some(ahead) => (ahead.collected?, ahead.seconds),
@@ -392,11 +561,10 @@ impl Trainer {
             (self.agent.policy_lr, self.agent.value_lr) =
                 self.config.learning_rates(self.iteration + 1);
         }
-        let algo = self.config.algo.clone();
+        let algo = &self.update;
         let plan = algo.plan(batch.len, &mut self.update_rng);
         let batch_size = self.config.batch_size() as u64;
-        let ahead = may_collect_ahead
-            && self.iteration + 1 < self.config.iterations()
+        let ahead = self.iteration + 1 < self.config.iterations()
             && !crossed(self.env_steps, batch_size, self.config.checkpoint_every);
         let (actor_stats, critic_stats) = match &self.critic_pool {
             Some(critic_pool) => {
@@ -412,23 +580,25 @@ impl Trainer {
                         critic_pool.install(|| algo.update_critic(&mut critic, &batch, &plan))
                     });
                     let actor_stats = algo.update_actor(&mut actor, &batch, &plan);
-                    let next = (ahead && actor_stats.is_ok()).then(|| {
-                        let t0 = Instant::now();
-                        // For a stop before the next iteration (`pause`); an error here (an
-                        // env that fails to save) only means that a stop finishes that
-                        // iteration.
-                        let envs_before = envs
-                            .save_state()
-                            .ok()
-                            .filter(|s| s.unsaved_envs().is_empty());
-                        let collected =
-                            collect(envs, buffer, &actor.actor.valid(), config, device, from);
-                        Ahead {
-                            collected,
-                            seconds: t0.elapsed().as_secs_f64(),
-                            envs_before,
-                        }
-                    });
+                    let next = (ahead && actor_stats.is_ok())
+                        .then(|| {
+                            let t0 = Instant::now();
+                            // The envs as they are now, for a checkpoint or a stop before the
+                            // next iteration: where some env cannot save its state, the next
+                            // rollout is not collected ahead (the run computes the same).
+                            let envs_before = envs
+                                .save_state()
+                                .ok()
+                                .filter(|s| s.unsaved_envs().is_empty())?;
+                            let collected =
+                                collect(envs, buffer, &actor.actor.valid(), config, device, from);
+                            Some(Ahead {
+                                collected,
+                                seconds: t0.elapsed().as_secs_f64(),
+                                envs_before,
+                            })
+                        })
+                        .flatten();
                     let critic_stats = job
                         .join()
                         .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
@@ -582,13 +752,6 @@ impl Trainer {
     ///
     /// Refuses to write non-finite parameters or statistics.
     pub fn save_checkpoint(&self, dir: &Path) -> Result<(), TrainError> {
-        if self.ahead.is_some() {
-            return Err(TrainError::Setup(
-                "the next iteration's rollout has been collected already (overlap): call \
-                 Trainer::pause before Trainer::save_checkpoint"
-                    .into(),
-            ));
-        }
         std::fs::create_dir_all(dir).map_err(|e| ckpt::io("create", dir, e))?;
         ckpt::write_new(
             &dir.join(ckpt::CONFIG_FILE),
@@ -636,7 +799,12 @@ impl Trainer {
             ));
         }
         ckpt::write_json(&dir.join(ckpt::TRAINER_FILE), &state)?;
-        let envs = self.envs.save_state()?;
+        // With a rollout collected ahead (overlap), the envs as they were before it: the state
+        // the rest of the checkpoint is at.
+        let envs = match &self.ahead {
+            Some(ahead) => ahead.envs_before.clone(),
+            None => self.envs.save_state()?,
+        };
         ckpt::write_json(&dir.join(ckpt::ENVS_FILE), &envs)?;
         // Last: a folder with checksums is complete.
         crate::checksums::seal(dir)
@@ -824,10 +992,10 @@ type RolloutOrigin = (
     Option<RewardNormalizer>,
 );
 
-fn collect(
+fn collect<P: PolicyNetwork>(
     envs: &mut VecEnv,
     buffer: &mut RolloutBuffer,
-    actor: &Actor,
+    actor: &P,
     config: &TrainConfig,
     device: &Device,
     from: RolloutOrigin,

@@ -70,7 +70,10 @@ fn the_critic_learns_the_infinite_horizon_value_through_time_limit_cuts() {
         .map(|_| Box::new(TimeLimit::new(Forever::new(), 20)) as Box<dyn Env>)
         .collect();
     let device = Device::flex();
-    let mut trainer = Trainer::new(config, VecEnv::new(envs).unwrap(), device.clone()).unwrap();
+    let mut trainer = Trainer::builder(config)
+        .envs(VecEnv::new(envs).unwrap())
+        .build()
+        .unwrap();
     trainer.train(|_| {}).unwrap();
 
     // The normaliser maps the constant observation to 0.

@@ -19,7 +19,7 @@ fn train(algo: &str, env: &str) -> (f64, f64) {
 fn train_seeded(algo: &str, env: &str, seed: u64) -> (f64, f64) {
     let mut config = TrainConfig::preset(algo, env).unwrap();
     config.seed = seed;
-    common::train(config, critic::device::Backend::Flex.device().unwrap())
+    common::train(config)
 }
 
 #[test]
@@ -85,7 +85,7 @@ fn vpg_50_starts_hopping_on_native_hopper() {
     let mut config = TrainConfig::preset("vpg", "Hopper").unwrap();
     config.seed = 1;
     config.total_steps = 204_800;
-    let (recent, eval) = common::train(config, critic::device::Backend::Flex.device().unwrap());
+    let (recent, eval) = common::train(config);
     assert!(
         recent >= 200.0 && eval >= 200.0,
         "recent return {recent}, eval {eval}"

@@ -25,7 +25,7 @@ fn growth(algo: &str, overlap: bool) -> (f64, f64) {
     config.overlap = overlap;
     config.env_threads = 1;
     let envs = critic::envs::make_vec(&config.env, config.num_envs).unwrap();
-    let mut trainer = Trainer::new(config, envs, burn::tensor::Device::flex()).unwrap();
+    let mut trainer = Trainer::builder(config).envs(envs).build().unwrap();
     for _ in 0..WARM_UP {
         trainer.iteration().unwrap();
     }

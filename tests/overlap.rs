@@ -92,10 +92,11 @@ fn runs_are_the_same_for_any_env_threads_with_or_without_overlap() {
 }
 
 fn trainer(config: &TrainConfig, envs: Vec<Box<dyn Env>>) -> Trainer {
-    let device = critic::device::Backend::Flex.device().unwrap();
-    Trainer::new(config.clone(), VecEnv::new(envs).unwrap(), device)
+    Trainer::builder(config.clone())
+        .envs(VecEnv::new(envs).unwrap())
+        .eval_env(critic::envs::make(&config.env).unwrap())
+        .build()
         .unwrap()
-        .with_eval_env(critic::envs::make(&config.env).unwrap())
 }
 
 fn native(config: &TrainConfig) -> Vec<Box<dyn Env>> {
@@ -132,17 +133,14 @@ fn a_rollout_collected_ahead_is_put_back_before_a_checkpoint() {
     }
     assert!(!plain.collected_ahead());
     assert!(ahead.collected_ahead());
-    let err = ahead
-        .save_checkpoint(&dir.path().join("early"))
-        .unwrap_err();
-    assert!(err.to_string().contains("Trainer::pause"), "{err}");
-    assert!(
-        ahead.pause().unwrap().is_none(),
-        "the envs can save their state"
-    );
-    assert!(!ahead.collected_ahead());
+    // A checkpoint of a trainer that collected ahead is at the end of the iteration it
+    // returned, as the one without overlap.
     plain.save_checkpoint(&dir.path().join("plain")).unwrap();
     ahead.save_checkpoint(&dir.path().join("ahead")).unwrap();
+    assert!(ahead.collected_ahead());
+    ahead.pause().unwrap();
+    assert!(!ahead.collected_ahead());
+    ahead.save_checkpoint(&dir.path().join("paused")).unwrap();
     for file in [
         critic::checkpoint::ACTOR_FILE,
         critic::checkpoint::CRITIC_FILE,
@@ -209,7 +207,7 @@ impl Env for Odd {
 }
 
 #[test]
-fn with_an_env_that_cannot_save_a_pause_finishes_the_iteration_collected_ahead() {
+fn with_an_env_that_cannot_save_nothing_is_collected_ahead_and_the_run_is_the_same() {
     let mut c = config("ppo", "Pendulum-v1");
     c.checkpoint_every = 0;
     let envs = |c: &TrainConfig| {
@@ -221,15 +219,13 @@ fn with_an_env_that_cannot_save_a_pause_finishes_the_iteration_collected_ahead()
     let mut plain = trainer(&c, envs(&c));
     c.overlap = true;
     let mut ahead = trainer(&c, envs(&c));
-    let first = untimed(&ahead.iteration().unwrap());
-    assert_eq!(untimed(&plain.iteration().unwrap()), first);
-    let second = ahead
-        .pause()
-        .unwrap()
-        .expect("the iteration collected ahead");
-    assert_eq!(second.iteration, 2);
-    assert!(!ahead.collected_ahead());
-    assert_eq!(untimed(&plain.iteration().unwrap()), untimed(&second));
+    for _ in 0..3 {
+        assert_eq!(
+            untimed(&plain.iteration().unwrap()),
+            untimed(&ahead.iteration().unwrap())
+        );
+        assert!(!ahead.collected_ahead());
+    }
 }
 
 #[test]

@@ -21,7 +21,7 @@ fn trained_outputs(trainer: &critic::Trainer, obs: &[f64]) -> (Action, f64) {
     use critic::burn::module::Module;
     let mut x = obs.to_vec();
     trainer.normalizer().normalize(&mut x);
-    let device = critic::device::Backend::Flex.device().unwrap();
+    let device = critic::device::DeviceSpec::Flex.device().unwrap();
     let t = critic::tensor::rows_to_tensor(&x, x.len(), &device);
     let actor = trainer.agent().actor.valid();
     let mean = actor.forward(t.clone()).mode().remove(0);
@@ -87,7 +87,7 @@ fn a_run_folder_holds_everything_and_loads_back_into_the_trained_policy() {
     assert_eq!(lines[0], COLUMNS.join(","));
     assert_eq!(lines.len(), 4);
 
-    let policy = Policy::load(&out, &critic::device::Backend::Flex.device().unwrap()).unwrap();
+    let policy = Policy::load(&out, &critic::device::DeviceSpec::Flex.device().unwrap()).unwrap();
     let mut env = critic::envs::make("Pendulum-v1").unwrap();
     env.reset(Some(3)).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
@@ -133,7 +133,7 @@ fn a_discrete_policy_loads_and_matches_the_trained_one() {
         |trainer, _| trained = Some(trained_outputs(trainer, &obs)),
     )
     .unwrap();
-    let policy = Policy::load(&out, &critic::device::Backend::Flex.device().unwrap()).unwrap();
+    let policy = Policy::load(&out, &critic::device::DeviceSpec::Flex.device().unwrap()).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let (want_action, want_value) = trained.unwrap();
     assert_eq!(
@@ -183,7 +183,7 @@ fn a_stop_request_ends_the_run_with_a_checkpoint() {
     .unwrap();
     assert!(summary.stopped_early);
     assert_eq!(summary.iterations, 1);
-    assert!(Policy::load(&out, &critic::device::Backend::Flex.device().unwrap()).is_ok());
+    assert!(Policy::load(&out, &critic::device::DeviceSpec::Flex.device().unwrap()).is_ok());
     let status = critic::run::read_status(&out).unwrap();
     assert_eq!(status.state, critic::run::RunState::Stopped);
     assert_eq!(status.checkpoint_iteration, 1);
@@ -200,7 +200,7 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
         |_, _| {},
     )
     .unwrap();
-    let device = critic::device::Backend::Flex.device().unwrap();
+    let device = critic::device::DeviceSpec::Flex.device().unwrap();
     let checkpoint = critic::checkpoint::latest(&out).unwrap().unwrap();
 
     let actor = checkpoint.join("actor.bpk");

@@ -11,6 +11,14 @@ pub enum EnvError {
         /// The known names, comma-separated.
         known: String,
     },
+    /// [`crate::register`] refused a name.
+    #[error("cannot register the env `{name}`: {why}")]
+    Register {
+        /// The name.
+        name: String,
+        /// Why not.
+        why: String,
+    },
     /// The action does not belong to the env's action space.
     #[error("env `{env}`: invalid action: {reason}")]
     InvalidAction {

@@ -35,9 +35,9 @@ pub use env::{Action, Env, EnvState, EpisodeStats, Frame, Info, Reset, Step};
 pub use error::EnvError;
 pub use normalize::{ObsNormalizer, RunningMeanStd};
 pub use registry::{
-    EnvKind, EnvSpec, GYMNASIUM_PREFIX, MUJOCO_MAX_EPISODE_STEPS, MUJOCO_SHORT_NAMES, NATIVE_ENVS,
-    env_kind, is_classic, is_native, known_env_ids, make, make_for_render, make_vec, resolve_id,
-    task_id,
+    EnvFactory, EnvKind, EnvSpec, GYMNASIUM_PREFIX, MUJOCO_MAX_EPISODE_STEPS, MUJOCO_SHORT_NAMES,
+    NATIVE_ENVS, env_kind, is_classic, is_native, is_registered, known_env_ids, make,
+    make_for_render, make_vec, register, resolve_id, task_id,
 };
 pub use space::{BoxSpace, Space};
 pub use vec_env::{VecEnv, VecEnvState, VecStep, check_observation, check_step, env_seeds};

@@ -3,6 +3,8 @@
 use crate::classic::{Acrobot, CartPole, MountainCarContinuous, Pendulum};
 use crate::wrappers::TimeLimit;
 use crate::{Env, EnvError, VecEnv};
+use std::collections::BTreeMap;
+use std::sync::{Arc, RwLock};
 
 /// A native env critic implements in Rust.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -42,13 +44,82 @@ pub const MUJOCO_SHORT_NAMES: [(&str, &str); 5] = [
     ("Humanoid", "Humanoid-v5"),
 ];
 
-/// The env names critic knows: the native ids, then the MuJoCo tasks (short and full names).
-pub fn known_env_ids() -> Vec<&'static str> {
+/// The env names critic knows: the native ids, the MuJoCo tasks (short and full names), then
+/// the envs registered with [`register`].
+pub fn known_env_ids() -> Vec<String> {
     let native = NATIVE_ENVS.iter().map(|s| s.id);
     let mujoco = MUJOCO_SHORT_NAMES
         .iter()
         .flat_map(|(short, id)| [*short, *id]);
-    native.chain(mujoco).collect()
+    let mut ids: Vec<String> = native.chain(mujoco).map(str::to_string).collect();
+    ids.extend(registered().keys().cloned());
+    ids
+}
+
+/// Makes one env of a registered name (see [`register`]).
+pub type EnvFactory = dyn Fn() -> Result<Box<dyn Env>, EnvError> + Send + Sync;
+
+fn registered() -> std::sync::RwLockReadGuard<'static, BTreeMap<String, Arc<EnvFactory>>> {
+    REGISTERED.read().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+static REGISTERED: RwLock<BTreeMap<String, Arc<EnvFactory>>> = RwLock::new(BTreeMap::new());
+
+/// Registers an env of your own under `name`, so that everything that takes an env name takes
+/// it: [`make`] and [`make_vec`], `critic::run` and `critic::resume`, evaluation, videos (when
+/// the env renders), and the command line and sweeps of a binary that registers it before it
+/// calls `critic_cli::main()`. `factory` makes one env with its time limit (wrap it in
+/// [`crate::wrappers::TimeLimit`]); it is called once per env of a vector and once for evaluation.
+///
+/// A name of critic's own (a native id, a MuJoCo task or its short name), a `gym:` name, an
+/// empty name and one registered already are refused.
+///
+/// ```
+/// use critic_envs::{classic::CartPole, wrappers::TimeLimit};
+/// critic_envs::register("MyCartPole-v0", || Ok(Box::new(TimeLimit::new(CartPole::new(), 200))))?;
+/// let env = critic_envs::make("MyCartPole-v0")?;
+/// assert_eq!(env.max_episode_steps(), Some(200));
+/// # Ok::<(), critic_envs::EnvError>(())
+/// ```
+pub fn register(
+    name: &str,
+    factory: impl Fn() -> Result<Box<dyn Env>, EnvError> + Send + Sync + 'static,
+) -> Result<(), EnvError> {
+    let own = NATIVE_ENVS.iter().any(|s| s.id == name)
+        || MUJOCO_SHORT_NAMES
+            .iter()
+            .any(|(short, id)| *short == name || *id == name);
+    let why = if name.trim().is_empty() {
+        Some("an env name must not be empty")
+    } else if name.starts_with(GYMNASIUM_PREFIX) {
+        Some("`gym:` names are Gymnasium's envs")
+    } else if own {
+        Some("critic has an env of that name")
+    } else {
+        None
+    };
+    if let Some(why) = why {
+        return Err(EnvError::Register {
+            name: name.to_string(),
+            why: why.to_string(),
+        });
+    }
+    let mut envs = REGISTERED
+        .write()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    if envs.contains_key(name) {
+        return Err(EnvError::Register {
+            name: name.to_string(),
+            why: "it is registered already".to_string(),
+        });
+    }
+    envs.insert(name.to_string(), Arc::new(factory));
+    Ok(())
+}
+
+/// Whether `name` was registered with [`register`].
+pub fn is_registered(name: &str) -> bool {
+    registered().contains_key(name)
 }
 
 /// The prefix that sends a name to the Gymnasium adapter even when critic has a native env of
@@ -88,6 +159,8 @@ pub enum EnvKind {
     NativeMujoco,
     /// Gymnasium's env through the embedded Python (feature `gymnasium`).
     Gymnasium,
+    /// An env of the program's own, [`register`]ed under its name.
+    Registered,
 }
 
 impl std::fmt::Display for EnvKind {
@@ -96,6 +169,7 @@ impl std::fmt::Display for EnvKind {
             EnvKind::Classic => "native (pure Rust)",
             EnvKind::NativeMujoco => "native MuJoCo (Rust, libmujoco 3.3.7, no Python)",
             EnvKind::Gymnasium => "Gymnasium adapter (Python)",
+            EnvKind::Registered => "registered by this program",
         })
     }
 }
@@ -103,6 +177,9 @@ impl std::fmt::Display for EnvKind {
 /// The implementation [`make`] uses for `name`: a native env where critic has one (the
 /// MuJoCo ones with the `mujoco` feature), else Gymnasium; `gym:` names always Gymnasium.
 pub fn env_kind(name: &str) -> EnvKind {
+    if is_registered(name) {
+        return EnvKind::Registered;
+    }
     let id = resolve_id(name);
     if id.starts_with(GYMNASIUM_PREFIX) {
         EnvKind::Gymnasium
@@ -127,10 +204,13 @@ pub fn is_classic(name: &str) -> bool {
 
 /// Makes the env `name` with its time limit, as `gymnasium.make(name)` does.
 ///
-/// Classic ids give the pure-Rust env; MuJoCo tasks (`Hopper`, `Hopper-v5`, ...) the native
+/// A [`register`]ed name gives its factory's env; classic ids give the pure-Rust env; MuJoCo tasks (`Hopper`, `Hopper-v5`, ...) the native
 /// MuJoCo env when the `mujoco` feature is on. Any other name, and any name spelt
 /// `gym:ID`, goes to Gymnasium through Python when the `gymnasium` feature is on.
 pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
+    if let Some(factory) = registered().get(name).cloned() {
+        return factory();
+    }
     let id = resolve_id(name);
     match env_kind(&id) {
         EnvKind::Classic => {
@@ -151,6 +231,7 @@ pub fn make(name: &str) -> Result<Box<dyn Env>, EnvError> {
             Ok(env)
         }
         EnvKind::NativeMujoco => make_native_mujoco(&id),
+        EnvKind::Registered => unreachable!("registered names are made above"),
         EnvKind::Gymnasium => make_gymnasium(id.strip_prefix(GYMNASIUM_PREFIX).unwrap_or(&id)),
     }
 }
@@ -172,10 +253,10 @@ fn make_native_mujoco(id: &str) -> Result<Box<dyn Env>, EnvError> {
 /// Makes the env `name` as [`make`] does, but ready to [`Env::render`]: Gymnasium envs are made
 /// with `render_mode="rgb_array"` ([`crate::gymnasium::GymEnv::make_for_render`]), and so are
 /// the MuJoCo tasks (the native MuJoCo envs do not render; their dynamics are Gymnasium's).
-/// Classic envs are the same as [`make`]'s (they draw themselves). Rendering Gymnasium envs
+/// Classic and [`register`]ed envs are the same as [`make`]'s (they draw themselves, if they do). Rendering Gymnasium envs
 /// costs time, so train with [`make`] and record videos with this.
 pub fn make_for_render(name: &str) -> Result<Box<dyn Env>, EnvError> {
-    if is_classic(name) {
+    if is_classic(name) || is_registered(name) {
         return make(name);
     }
     make_gymnasium_for_render(&task_id(name))

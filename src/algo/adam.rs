@@ -71,7 +71,7 @@ impl Optimizer for FusedAdam {
         state: Option<Self::State<D>>,
     ) -> (Tensor<D>, Option<Self::State<D>>) {
         let fusable =
-            |t: &Tensor<D>| crate::device::Backend::is_flex(&t.device()) && t.dtype() == DType::F32;
+            |t: &Tensor<D>| crate::device::DeviceSpec::is_flex(&t.device()) && t.dtype() == DType::F32;
         let state_fusable = state.as_ref().is_none_or(|s| {
             let m = &s.momentum;
             m.max_moment_2.is_none() && fusable(&m.moment_1) && fusable(&m.moment_2)

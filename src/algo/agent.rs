@@ -1,9 +1,8 @@
-use burn::module::Module as _;
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer, OptimizerRecord};
 use burn::tensor::{Device, Gradients, Tensor, TensorData};
 
 use super::clip::clip_grad_norm;
-use crate::nn::{Actor, Critic, PolicyOutput};
+use crate::nn::{Actor, Critic, PolicyNetwork, PolicyOutput, ValueNetwork};
 
 /// A loss or gradient that is NaN or infinite. The update that met it stopped before the
 /// gradient reached the optimizer, so no parameter took a non-finite step.
@@ -39,12 +38,14 @@ pub(crate) fn finite(
     }
 }
 
-/// The learner's state: actor and critic on an autodiff device, each with its own Adam.
-pub struct Agent {
+/// The learner's state: actor and critic on an autodiff device, each with its own Adam. The
+/// networks are critic's MLPs ([`Actor`], [`Critic`]) unless you bring your own
+/// ([`PolicyNetwork`], [`ValueNetwork`]).
+pub struct Agent<P = Actor, V = Critic> {
     /// The policy network.
-    pub actor: Actor,
+    pub actor: P,
     /// The value network.
-    pub critic: Critic,
+    pub critic: V,
     actor_optim: ModuleOptimizer,
     critic_optim: ModuleOptimizer,
     /// Learning rate of the actor's Adam.
@@ -61,11 +62,11 @@ pub struct Agent {
     pub entropy_coef: f64,
 }
 
-impl Agent {
+impl<P: PolicyNetwork, V: ValueNetwork> Agent<P, V> {
     /// An agent with fresh Adam optimizers (betas 0.9, 0.999; the given epsilon).
     pub fn new(
-        actor: Actor,
-        critic: Critic,
+        actor: P,
+        critic: V,
         policy_lr: f64,
         value_lr: f64,
         adam_epsilon: f64,
@@ -88,7 +89,7 @@ impl Agent {
     /// The actor and the critic, each with its Adam, borrowed apart: the two halves of an
     /// update ([`crate::algo::PolicyUpdate::update_actor`] and `update_critic`) touch one
     /// each, so they can run on different threads.
-    pub fn split(&mut self) -> (ActorLearner<'_>, CriticLearner<'_>) {
+    pub fn split(&mut self) -> (ActorLearner<'_, P>, CriticLearner<'_, V>) {
         (
             ActorLearner {
                 actor: &mut self.actor,
@@ -178,12 +179,12 @@ fn adam_step<M: burn::module::Module>(
     Ok(norm)
 }
 
-fn value_loss(critic: &Critic, obs: Tensor<2>, returns: Tensor<1>) -> Tensor<1> {
+fn value_loss<V: ValueNetwork>(critic: &V, obs: Tensor<2>, returns: Tensor<1>) -> Tensor<1> {
     (critic.forward(obs) - returns).powi_scalar(2).mean()
 }
 
-fn batch_value_loss(
-    critic: &Critic,
+fn batch_value_loss<V: ValueNetwork>(
+    critic: &V,
     batch: &Batch,
     during: impl FnOnce() -> String,
 ) -> Result<f64, NonFinite> {
@@ -194,9 +195,9 @@ fn batch_value_loss(
 }
 
 /// The actor and its Adam, borrowed from an [`Agent`] by [`Agent::split`].
-pub struct ActorLearner<'a> {
+pub struct ActorLearner<'a, P = Actor> {
     /// The policy network.
-    pub actor: &'a mut Actor,
+    pub actor: &'a mut P,
     optim: &'a mut ModuleOptimizer,
     lr: f64,
     max_grad_norm: f64,
@@ -204,7 +205,7 @@ pub struct ActorLearner<'a> {
     entropy_coef: f64,
 }
 
-impl ActorLearner<'_> {
+impl<P: PolicyNetwork> ActorLearner<'_, P> {
     /// The loss a policy step minimises: `policy_loss - entropy_coef * mean entropy of dist`
     /// (the policy's distribution on the same observations), or `policy_loss` itself when
     /// `entropy_coef` is 0.
@@ -271,15 +272,15 @@ impl ActorLearner<'_> {
 
 /// The critic and its Adam, borrowed from an [`Agent`] by [`Agent::split`]; it can be sent to
 /// another thread while the actor is used on this one.
-pub struct CriticLearner<'a> {
+pub struct CriticLearner<'a, V = Critic> {
     /// The value network.
-    pub critic: &'a mut Critic,
+    pub critic: &'a mut V,
     optim: &'a mut ModuleOptimizer,
     lr: f64,
     max_grad_norm: f64,
 }
 
-impl CriticLearner<'_> {
+impl<V: ValueNetwork> CriticLearner<'_, V> {
     /// Mean squared error of the critic against `returns`: see [`Agent::value_loss`].
     pub fn value_loss(&self, obs: Tensor<2>, returns: Tensor<1>) -> Tensor<1> {
         value_loss(self.critic, obs, returns)
@@ -309,15 +310,17 @@ impl CriticLearner<'_> {
     /// and Adam. Returns the loss (before the step) and the gradient norm before clipping; a
     /// non-finite loss or norm is an error and the step is not taken.
     ///
-    /// On flex the gradient comes from [`crate::nn::value_loss_and_grads`] (the same bits as
-    /// autodiff, without its graph); elsewhere from `loss.backward()`.
+    /// For the built-in critic on flex the gradient comes from critic's fused kernel (the same
+    /// bits as autodiff, without its graph); elsewhere from `loss.backward()`.
     pub fn value_step(
         &mut self,
         obs: Tensor<2>,
         returns: Tensor<1>,
         during: impl Fn() -> String,
     ) -> Result<(f64, f64), NonFinite> {
-        let (loss, params) = match crate::nn::value_loss_and_grads(self.critic, &obs, &returns) {
+        let fused = (self.critic.as_builtin())
+            .and_then(|critic| crate::nn::value_loss_and_grads(critic, &obs, &returns));
+        let (loss, params) = match fused {
             Some(computed) => computed,
             None => {
                 let loss = self.value_loss(obs, returns);

@@ -29,6 +29,11 @@ pub use vpg::Vpg;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::nn::{PolicyNetwork, ValueNetwork};
+
+/// The RNG an update rule draws its plan from ([`PolicyUpdate::plan`]).
+pub type UpdateRng = ChaCha8Rng;
+
 /// Diagnostics of one update, averaged over its gradient steps where it takes several.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct UpdateStats {
@@ -124,7 +129,14 @@ pub struct UpdatePlan {
     pub orders: Vec<Vec<i64>>,
 }
 
-/// An update rule: what VPG and PPO do differently.
+/// An update rule: what VPG and PPO do differently. Write your own and give it to
+/// [`crate::TrainerBuilder::update`]; it trains any networks ([`PolicyNetwork`],
+/// [`ValueNetwork`]).
+///
+/// The trainer calls [`PolicyUpdate::plan`], then [`PolicyUpdate::update_actor`] and
+/// [`PolicyUpdate::update_critic`] (with `overlap`, the critic's half on another thread while
+/// the next rollout is collected, so the two halves must share nothing but the batch and the
+/// plan: the advantages are fixed before either starts).
 pub trait PolicyUpdate {
     /// Draws what the update needs from `rng` (PPO's minibatch orders) for a batch of
     /// `batch_len` transitions.
@@ -135,9 +147,9 @@ pub trait PolicyUpdate {
     /// Stops with [`NonFinite`] at the first loss or gradient that is NaN or infinite, before
     /// that gradient reaches the optimizer. (When both halves stop, the critic's error is the
     /// one reported: see [`UpdateStats::of_halves`].)
-    fn update_actor(
+    fn update_actor<P: PolicyNetwork>(
         &self,
-        actor: &mut ActorLearner<'_>,
+        actor: &mut ActorLearner<'_, P>,
         batch: &Batch,
         plan: &UpdatePlan,
     ) -> Result<ActorStats, NonFinite>;
@@ -145,18 +157,25 @@ pub trait PolicyUpdate {
     /// The critic's steps on `batch`, with the full-batch value loss before and after them.
     ///
     /// Stops with [`NonFinite`] like [`PolicyUpdate::update_actor`].
-    fn update_critic(
+    fn update_critic<V: ValueNetwork>(
         &self,
-        critic: &mut CriticLearner<'_>,
+        critic: &mut CriticLearner<'_, V>,
         batch: &Batch,
         plan: &UpdatePlan,
     ) -> Result<CriticStats, NonFinite>;
 
+    /// Gradient steps the policy takes per iteration on a batch of `batch_size` (the x axis of
+    /// the `return_vs_policy_steps` figure); 1 unless the rule says otherwise.
+    fn policy_steps(&self, batch_size: usize) -> u64 {
+        let _ = batch_size;
+        1
+    }
+
     /// The whole update, in one thread: the plan, the policy's steps, the critic's steps.
     /// `rng` shuffles minibatches where the rule uses them.
-    fn update(
+    fn update<P: PolicyNetwork, V: ValueNetwork>(
         &self,
-        agent: &mut Agent,
+        agent: &mut Agent<P, V>,
         batch: &Batch,
         rng: &mut ChaCha8Rng,
     ) -> Result<UpdateStats, NonFinite> {
@@ -171,22 +190,132 @@ pub trait PolicyUpdate {
     }
 }
 
-/// The algorithm of a run and its own settings.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "name", rename_all = "lowercase", deny_unknown_fields)]
+/// The algorithm of a run and its own settings: the `[algo]` table of `config.toml`, with the
+/// algorithm's name under `name`.
+#[derive(Clone, Debug, PartialEq)]
 pub enum Algo {
     /// Vanilla policy gradient with K value steps per iteration.
     Vpg(Vpg),
     /// Proximal policy optimisation.
     Ppo(Ppo),
+    /// An update rule of your own ([`UpdateRule`]), as the config stores it.
+    Custom(CustomAlgo),
+}
+
+/// An update rule of your own as a config stores it: its [`UpdateRule::NAME`] and its
+/// settings (the rule serialised; they round-trip through `config.toml`, so a resume of the
+/// run must give the same rule).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CustomAlgo {
+    /// The rule's name, `algo.name` in `config.toml`.
+    pub name: String,
+    /// The rule's own keys, the rest of the `[algo]` table.
+    pub settings: toml::Table,
+}
+
+impl CustomAlgo {
+    /// Why a config with this rule cannot train with [`Algo`] alone.
+    pub(crate) fn not_built_in(&self) -> String {
+        format!(
+            "unknown algo `{}`: critic's own are `vpg` and `ppo`; an update rule of your own is \
+             given to TrainerBuilder::update (it writes its name and settings into the config)",
+            self.name
+        )
+    }
+
+    /// How `rule` is stored in a config.
+    pub fn of<U: UpdateRule>(rule: &U) -> Result<Self, String> {
+        let settings = match toml::Value::try_from(rule) {
+            Ok(toml::Value::Table(t)) => t,
+            Ok(other) => {
+                return Err(format!(
+                    "the update rule `{}` serialises to a {}, not to a table of settings (make it a struct)",
+                    U::NAME,
+                    other.type_str()
+                ));
+            }
+            Err(e) => return Err(format!("the update rule `{}` does not serialise: {e}", U::NAME)),
+        };
+        if settings.contains_key("name") {
+            return Err(format!(
+                "the update rule `{}` has a setting called `name`, which config.toml keeps for the rule's name",
+                U::NAME
+            ));
+        }
+        Ok(Self {
+            name: U::NAME.to_string(),
+            settings,
+        })
+    }
+}
+
+/// An update rule of your own that a run can store: a [`PolicyUpdate`] with a name and
+/// settings that serialise (to the `[algo]` table of `config.toml`, beside `name = NAME`), so
+/// that a run folder records it and a resume checks that it is the same. Give it to
+/// [`crate::TrainerBuilder::update`].
+pub trait UpdateRule:
+    PolicyUpdate + Serialize + serde::de::DeserializeOwned + Clone + Send + Sync + 'static
+{
+    /// The rule's name in configs, run folder names and figures; not `vpg` or `ppo`.
+    const NAME: &'static str;
+}
+
+impl Serialize for Algo {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        #[derive(Serialize)]
+        #[serde(tag = "name", rename_all = "lowercase")]
+        enum BuiltIn<'a> {
+            Vpg(&'a Vpg),
+            Ppo(&'a Ppo),
+        }
+        match self {
+            Algo::Vpg(v) => BuiltIn::Vpg(v).serialize(serializer),
+            Algo::Ppo(p) => BuiltIn::Ppo(p).serialize(serializer),
+            Algo::Custom(c) => {
+                use serde::ser::SerializeMap;
+                let mut map = serializer.serialize_map(Some(c.settings.len() + 1))?;
+                map.serialize_entry("name", &c.name)?;
+                for (key, value) in &c.settings {
+                    map.serialize_entry(key, value)?;
+                }
+                map.end()
+            }
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Algo {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let mut table = toml::Table::deserialize(deserializer)?;
+        let name = match table.remove("name") {
+            Some(toml::Value::String(name)) => name,
+            Some(other) => {
+                return Err(D::Error::custom(format!(
+                    "algo.name must be a string (\"vpg\", \"ppo\" or your update rule's), got {other}"
+                )));
+            }
+            None => return Err(D::Error::missing_field("name")),
+        };
+        let settings = toml::Value::Table(table);
+        match name.as_str() {
+            "vpg" => Vpg::deserialize(settings).map(Algo::Vpg).map_err(D::Error::custom),
+            "ppo" => Ppo::deserialize(settings).map(Algo::Ppo).map_err(D::Error::custom),
+            _ => match settings {
+                toml::Value::Table(settings) => Ok(Algo::Custom(CustomAlgo { name, settings })),
+                _ => unreachable!("made from a table"),
+            },
+        }
+    }
 }
 
 impl Algo {
-    /// `"vpg"` or `"ppo"`.
-    pub fn name(&self) -> &'static str {
+    /// `"vpg"`, `"ppo"`, or a custom rule's name.
+    pub fn name(&self) -> &str {
         match self {
             Algo::Vpg(_) => "vpg",
             Algo::Ppo(_) => "ppo",
+            Algo::Custom(c) => &c.name,
         }
     }
 
@@ -195,6 +324,7 @@ impl Algo {
         match self {
             Algo::Vpg(v) => format!("vpg{}", v.value_steps),
             Algo::Ppo(_) => "ppo".into(),
+            Algo::Custom(c) => c.name.clone(),
         }
     }
 
@@ -203,14 +333,15 @@ impl Algo {
         match self {
             Algo::Vpg(v) => format!("VPG-{}", v.value_steps),
             Algo::Ppo(_) => "PPO".into(),
+            Algo::Custom(c) => c.name.clone(),
         }
     }
 
     /// Gradient steps the policy takes per iteration on a batch of `batch_size`: one for VPG,
-    /// `epochs * ceil(batch_size / minibatch_size)` for PPO.
+    /// `epochs * ceil(batch_size / minibatch_size)` for PPO; counted as one for a custom rule.
     pub fn policy_steps(&self, batch_size: usize) -> u64 {
         match self {
-            Algo::Vpg(_) => 1,
+            Algo::Vpg(_) | Algo::Custom(_) => 1,
             Algo::Ppo(p) => (p.epochs * batch_size.div_ceil(p.minibatch_size.max(1))) as u64,
         }
     }
@@ -220,39 +351,50 @@ impl Algo {
         match self {
             Algo::Vpg(v) => v.validate(),
             Algo::Ppo(p) => p.validate(batch_size),
+            Algo::Custom(c) if c.name.trim().is_empty() => {
+                Err("algo.name must not be empty (\"vpg\", \"ppo\" or your update rule's)".into())
+            }
+            Algo::Custom(_) => Ok(()),
         }
     }
 }
 
 impl PolicyUpdate for Algo {
+    fn policy_steps(&self, batch_size: usize) -> u64 {
+        Algo::policy_steps(self, batch_size)
+    }
+
     fn plan(&self, batch_len: usize, rng: &mut ChaCha8Rng) -> UpdatePlan {
         match self {
             Algo::Vpg(v) => v.plan(batch_len, rng),
             Algo::Ppo(p) => p.plan(batch_len, rng),
+            Algo::Custom(_) => UpdatePlan::default(),
         }
     }
 
-    fn update_actor(
+    fn update_actor<P: PolicyNetwork>(
         &self,
-        actor: &mut ActorLearner<'_>,
+        actor: &mut ActorLearner<'_, P>,
         batch: &Batch,
         plan: &UpdatePlan,
     ) -> Result<ActorStats, NonFinite> {
         match self {
             Algo::Vpg(v) => v.update_actor(actor, batch, plan),
             Algo::Ppo(p) => p.update_actor(actor, batch, plan),
+            Algo::Custom(c) => panic!("{}", c.not_built_in()),
         }
     }
 
-    fn update_critic(
+    fn update_critic<V: ValueNetwork>(
         &self,
-        critic: &mut CriticLearner<'_>,
+        critic: &mut CriticLearner<'_, V>,
         batch: &Batch,
         plan: &UpdatePlan,
     ) -> Result<CriticStats, NonFinite> {
         match self {
             Algo::Vpg(v) => v.update_critic(critic, batch, plan),
             Algo::Ppo(p) => p.update_critic(critic, batch, plan),
+            Algo::Custom(c) => panic!("{}", c.not_built_in()),
         }
     }
 }

@@ -1,4 +1,3 @@
-use burn::module::Module as _;
 use burn::tensor::{Device, Tensor, TensorData};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -9,7 +8,9 @@ use super::{
     ActorLearner, ActorStats, Batch, CriticLearner, CriticStats, NonFinite, PolicyUpdate,
     UpdatePlan, ratio_stats,
 };
-use crate::nn::{PolicyOutput, SurrogateGrads, clipped_surrogate_and_grads};
+use crate::nn::{
+    PolicyNetwork, PolicyOutput, SurrogateGrads, ValueNetwork, clipped_surrogate_and_grads,
+};
 use crate::tensor::to_f32s;
 use burn::optim::GradientsParams;
 
@@ -146,11 +147,11 @@ fn minibatch_device(batch: &Batch) -> Device {
     batch.obs.device().inner()
 }
 
-/// The loss of one minibatch and its gradient: on flex from
-/// [`crate::nn::clipped_surrogate_and_grads`] (the same bits as autodiff, without its graph),
+/// The loss of one minibatch and its gradient: for the built-in policy on flex from critic's
+/// fused kernel (the same bits as autodiff, without its graph),
 /// elsewhere through `loss.backward()` of [`clipped_surrogate`].
-fn surrogate_step(
-    learner: &ActorLearner<'_>,
+fn surrogate_step<P: PolicyNetwork>(
+    learner: &ActorLearner<'_, P>,
     obs: Tensor<2>,
     actions: Tensor<2>,
     adv: Tensor<1>,
@@ -159,7 +160,10 @@ fn surrogate_step(
 ) -> SurrogateGrads {
     let actor = &*learner.actor;
     let coef = learner.entropy_coef();
-    if let Some(step) = clipped_surrogate_and_grads(actor, &obs, &actions, &adv, &old, eps, coef) {
+    if let Some(builtin) = actor.as_builtin()
+        && let Some(step) =
+            clipped_surrogate_and_grads(builtin, &obs, &actions, &adv, &old, eps, coef)
+    {
         return step;
     }
     let dist = actor.forward(obs);
@@ -208,9 +212,9 @@ impl PolicyUpdate for Ppo {
     }
 
     /// An Adam step on the clipped surrogate of each minibatch.
-    fn update_actor(
+    fn update_actor<P: PolicyNetwork>(
         &self,
-        learner: &mut ActorLearner<'_>,
+        learner: &mut ActorLearner<'_, P>,
         batch: &Batch,
         plan: &UpdatePlan,
     ) -> Result<ActorStats, NonFinite> {
@@ -264,9 +268,9 @@ impl PolicyUpdate for Ppo {
 
     /// An Adam step on `mean((V - R)^2)` of each minibatch (the same minibatches as the
     /// policy's).
-    fn update_critic(
+    fn update_critic<V: ValueNetwork>(
         &self,
-        learner: &mut CriticLearner<'_>,
+        learner: &mut CriticLearner<'_, V>,
         batch: &Batch,
         plan: &UpdatePlan,
     ) -> Result<CriticStats, NonFinite> {

@@ -1,4 +1,3 @@
-use burn::module::Module;
 use burn::optim::GradientsParams;
 use burn::tensor::Tensor;
 use rand_chacha::ChaCha8Rng;
@@ -9,7 +8,7 @@ use super::{
     ActorLearner, ActorStats, Batch, CriticLearner, CriticStats, NonFinite, PolicyUpdate,
     UpdatePlan, ratio_stats,
 };
-use crate::nn::{PolicyGrads, gaussian_entropy, vanilla_pg_and_grads};
+use crate::nn::{PolicyGrads, PolicyNetwork, ValueNetwork, gaussian_entropy, vanilla_pg_and_grads};
 use crate::tensor::to_f32s;
 
 /// Vanilla policy gradient with `value_steps` full-batch critic steps per iteration
@@ -58,9 +57,9 @@ impl PolicyUpdate for Vpg {
     }
 
     /// One full-batch Adam step on `-mean(log pi(a|s) * A)`.
-    fn update_actor(
+    fn update_actor<P: PolicyNetwork>(
         &self,
-        learner: &mut ActorLearner<'_>,
+        learner: &mut ActorLearner<'_, P>,
         batch: &Batch,
         _plan: &UpdatePlan,
     ) -> Result<ActorStats, NonFinite> {
@@ -94,9 +93,9 @@ impl PolicyUpdate for Vpg {
     }
 
     /// `value_steps` full-batch Adam steps on `mean((V(s) - R)^2)`.
-    fn update_critic(
+    fn update_critic<V: ValueNetwork>(
         &self,
-        learner: &mut CriticLearner<'_>,
+        learner: &mut CriticLearner<'_, V>,
         batch: &Batch,
         _plan: &UpdatePlan,
     ) -> Result<CriticStats, NonFinite> {
@@ -123,17 +122,20 @@ impl PolicyUpdate for Vpg {
 }
 
 /// The policy step's loss and gradient, with the log-densities and the mean entropy before
-/// the step: for a Gaussian policy on flex from [`crate::nn::vanilla_pg_and_grads`] (the same
+/// the step: for the built-in Gaussian policy on flex from critic's fused kernel (the same
 /// bits as autodiff, without its graph), elsewhere through `loss.backward()`.
-fn policy_gradient(
-    learner: &ActorLearner<'_>,
+fn policy_gradient<P: PolicyNetwork>(
+    learner: &ActorLearner<'_, P>,
     batch: &Batch,
     advantages: Tensor<1>,
 ) -> (PolicyGrads, f64) {
     let actor = &*learner.actor;
     let coef = learner.entropy_coef();
-    if let Some(step) = vanilla_pg_and_grads(actor, &batch.obs, &batch.actions, &advantages, coef) {
-        let log_std = actor.log_std.as_ref().expect("a Gaussian policy").val();
+    if let Some(builtin) = actor.as_builtin()
+        && let Some(step) =
+            vanilla_pg_and_grads(builtin, &batch.obs, &batch.actions, &advantages, coef)
+    {
+        let log_std = builtin.log_std.as_ref().expect("a Gaussian policy").val();
         return (step, scalar(gaussian_entropy(log_std).detach()));
     }
     let dist = actor.forward(batch.obs.clone());

@@ -33,7 +33,8 @@ impl Default for ActorConfig {
 
 impl ActorConfig {
     /// A policy for observations of `obs_dim` values and actions of `action_space`: Gaussian
-    /// for a Box, categorical for Discrete.
+    /// for a Box, categorical for Discrete. Its parameters get ids of their own (a trainer
+    /// renumbers them in a fixed order, for byte-identical checkpoints).
     pub fn init<R: Rng + ?Sized>(
         &self,
         obs_dim: usize,
@@ -52,14 +53,11 @@ impl ActorConfig {
             Space::Discrete(n) => (*n, None),
         };
         let head = orthogonal_linear(d, outputs, 0.01, rng, device);
-        super::init::with_sequential_ids(
-            Actor {
-                body,
-                head,
-                log_std,
-            },
-            super::init::ACTOR_PARAM_IDS,
-        )
+        Actor {
+            body,
+            head,
+            log_std,
+        }
     }
 }
 

@@ -132,7 +132,7 @@ pub(super) mod testing {
     /// `None`.
     #[cfg(feature = "ndarray")]
     pub fn ndarray_autodiff() -> burn::tensor::Device {
-        crate::device::Backend::parse("ndarray")
+        crate::device::DeviceSpec::parse("ndarray")
             .unwrap()
             .device()
             .unwrap()

@@ -23,11 +23,12 @@ impl Default for CriticConfig {
 }
 
 impl CriticConfig {
-    /// A value network for observations of `obs_dim` values; output layer gain 1.0.
+    /// A value network for observations of `obs_dim` values; output layer gain 1.0. Its
+    /// parameters get ids of their own (see [`crate::nn::ActorConfig::init`]).
     pub fn init<R: Rng + ?Sized>(&self, obs_dim: usize, rng: &mut R, device: &Device) -> Critic {
         let body = Mlp::new(obs_dim, &self.hidden, rng, device);
         let head = orthogonal_linear(body.d_out(obs_dim), 1, 1.0, rng, device);
-        super::init::with_sequential_ids(Critic { body, head }, super::init::CRITIC_PARAM_IDS)
+        Critic { body, head }
     }
 }
 

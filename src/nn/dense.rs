@@ -31,7 +31,7 @@ use burn::tensor::{DType, GradientCheckpointingStrategy, Tensor, TensorData};
 /// # Shapes
 /// `x: [batch, d_in]` -> `[batch, d_out]`.
 pub fn linear_tanh(layer: &Linear, x: Tensor<2>) -> Tensor<2> {
-    let fusable = crate::device::Backend::is_flex(&x.device())
+    let fusable = crate::device::DeviceSpec::is_flex(&x.device())
         && x.dtype() == DType::F32
         && layer.weight.val().dtype() == DType::F32
         && layer.bias.is_some();

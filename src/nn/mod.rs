@@ -1,4 +1,5 @@
-//! The policy (actor) and value (critic) networks, and their initialisation.
+//! The policy (actor) and value (critic) networks, and their initialisation; the traits a
+//! network of your own implements to be trained ([`PolicyNetwork`], [`ValueNetwork`]).
 //!
 //! Both are `[64, 64]` tanh MLPs by default, initialised as in the paper's code: orthogonal
 //! weights with gain sqrt(2) for hidden layers, 0.01 for the policy's output layer and 1.0 for
@@ -16,6 +17,7 @@ mod gemm;
 mod graph;
 mod init;
 mod mlp;
+mod network;
 pub(crate) mod policy_grad;
 mod tanh;
 pub(crate) mod value_grad;
@@ -27,9 +29,14 @@ pub use distribution::{
 };
 pub use graph::release_graph;
 pub use init::orthogonal;
+pub(crate) use init::{ACTOR_PARAM_IDS, CRITIC_PARAM_IDS, with_sequential_ids};
 pub use mlp::Mlp;
+pub use network::{NetworkShape, PolicyNetwork, ValueNetwork};
+#[doc(hidden)]
 pub use policy_grad::{
     PolicyGrads, SurrogateGrads, clipped_surrogate_and_grads, vanilla_pg_and_grads,
 };
+#[doc(hidden)]
 pub use tanh::tanh as fast_tanh;
+#[doc(hidden)]
 pub use value_grad::value_loss_and_grads;

@@ -190,7 +190,7 @@ fn gaussian_loss_and_grads<const V: usize>(
     let log_std_param = actor.log_std.as_ref()?;
     let inputs = [obs, actions].map(|t| t.clone().inner());
     let vectors = vectors.map(|t| t.clone().inner());
-    let on_flex = crate::device::Backend::is_flex(&inputs[0].device());
+    let on_flex = crate::device::DeviceSpec::is_flex(&inputs[0].device());
     let dtypes: Vec<DType> = inputs
         .iter()
         .map(|t| t.dtype())

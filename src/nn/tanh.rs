@@ -350,7 +350,7 @@ where
 pub fn tanh<const D: usize>(x: Tensor<D>) -> Tensor<D> {
     // The one-pass kernel is for flex's f32 tensors; GPU backends and ndarray have a fast tanh
     // with its exact derivative built in.
-    if !crate::device::Backend::is_flex(&x.device()) || x.dtype() != DType::F32 {
+    if !crate::device::DeviceSpec::is_flex(&x.device()) || x.dtype() != DType::F32 {
         return x.tanh();
     }
     let x = x.into_dispatch();

@@ -38,7 +38,7 @@ pub fn value_loss_and_grads(
     returns: &Tensor<1>,
 ) -> Option<(f64, GradientsParams)> {
     let (obs, returns) = (obs.clone().inner(), returns.clone().inner());
-    let on_flex = crate::device::Backend::is_flex(&obs.device());
+    let on_flex = crate::device::DeviceSpec::is_flex(&obs.device());
     let dtypes = [obs.dtype(), returns.dtype()];
     if !backprop::applies(&critic.body, &critic.head, &dtypes, on_flex) {
         return None;

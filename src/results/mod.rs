@@ -237,11 +237,12 @@ fn identity(config: &TrainConfig) -> Identity {
     out
 }
 
-/// Sorts settings as the paper does: VPG by K, then PPO, then by label.
+/// Sorts settings as the paper does: VPG by K, then PPO, then rules of your own, then by label.
 fn setting_order(config: &TrainConfig) -> (u8, usize) {
     match &config.algo {
         crate::Algo::Vpg(v) => (0, v.value_steps),
         crate::Algo::Ppo(_) => (1, 0),
+        crate::Algo::Custom(_) => (2, 0),
     }
 }
 

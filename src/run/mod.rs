@@ -4,7 +4,8 @@
 //! - `config.toml`: the resolved config, the run's identity (a resume must match it);
 //! - `spaces.json`: the observation and action spaces;
 //! - `progress.csv`: one row per iteration;
-//! - `learning_curve.svg`: training and evaluation returns against env steps;
+//! - `learning_curve.svg`: training and evaluation returns against env steps (with the `plots`
+//!   feature, which the `critic` command has);
 //! - `status.json`: `running`, `stopped`, `failed` or `finished`, with the latest checkpoint;
 //! - `checkpoints/NNNNNNNN/` and `checkpoints/latest`: the latest complete checkpoint (see
 //!   [`crate::checkpoint`]), written every `checkpoint_every` env steps, at the end, and when
@@ -32,13 +33,14 @@ use crate::config::{TrainConfig, first_difference, value_of};
 use crate::error::TrainError;
 use crate::eval::EvalStats;
 use crate::logger::{CsvLogger, numbers, read_column, row};
-use crate::plot::{Curve, Figure, Panel};
-use crate::trainer::{IterationStats, Trainer};
+use crate::algo::PolicyUpdate;
+use crate::nn::{PolicyNetwork, ValueNetwork};
+use crate::trainer::{IterationStats, Trainer, TrainerBuilder};
 use tensorboard::EventWriter;
 
 /// The CSV of a run folder.
 pub const PROGRESS_FILE: &str = "progress.csv";
-/// The learning-curve plot of a run folder.
+/// The learning-curve plot of a run folder (with the `plots` feature).
 pub const CURVE_FILE: &str = "learning_curve.svg";
 
 /// How a run ended.
@@ -81,10 +83,23 @@ pub fn run(
     stop: &AtomicBool,
     on_iteration: impl FnMut(&Trainer, &IterationStats),
 ) -> Result<RunSummary, TrainError> {
+    run_with(Trainer::builder(config.clone()), out_dir, stop, on_iteration)
+}
+
+/// [`run`] with a trainer of your own making: envs, networks or an update rule of yours (see
+/// [`Trainer::builder`]). The run folder records `builder`'s config; [`resume_with`] continues
+/// it given the same parts.
+pub fn run_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync>(
+    builder: TrainerBuilder<P, V, U>,
+    out_dir: &Path,
+    stop: &AtomicBool,
+    on_iteration: impl FnMut(&Trainer<P, V, U>, &IterationStats),
+) -> Result<RunSummary, TrainError> {
+    let config = &builder.config().clone();
     config.validate()?;
     let folder = RunFolder::create_new(out_dir)?;
     let setup = (|| {
-        let trainer = make_trainer(config)?;
+        let trainer = builder.build()?;
         write_durably(&out_dir.join(CONFIG_FILE), config.to_toml().as_bytes())?;
         let spaces = serde_json::to_string_pretty(&trainer.spaces()).expect("spaces serialise");
         write_durably(&out_dir.join(checkpoint::SPACES_FILE), spaces.as_bytes())?;
@@ -132,6 +147,19 @@ pub fn resume(
     stop: &AtomicBool,
     on_iteration: impl FnMut(&Trainer, &IterationStats),
 ) -> Result<RunSummary, TrainError> {
+    resume_with(Trainer::builder(config.clone()), out_dir, stop, on_iteration)
+}
+
+/// [`resume`] with a trainer of your own making (see [`run_with`]): `builder` must give the
+/// run's own envs, networks and update rule, and its config must be the run's (as for
+/// [`resume`]).
+pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync>(
+    mut builder: TrainerBuilder<P, V, U>,
+    out_dir: &Path,
+    stop: &AtomicBool,
+    on_iteration: impl FnMut(&Trainer<P, V, U>, &IterationStats),
+) -> Result<RunSummary, TrainError> {
+    let config = &builder.config().clone();
     config.validate()?;
     if checkpoint::is_checkpoint_name(out_dir) {
         let run_dir = out_dir.parent().and_then(Path::parent).unwrap_or(out_dir);
@@ -215,7 +243,8 @@ pub fn resume(
             done * saved.batch_size() as u64
         )));
     }
-    let mut trainer = make_trainer(config)?;
+    builder.config_mut().clone_from(config);
+    let mut trainer = builder.build()?;
     let mut fresh_envs = Vec::new();
     if let Some(dir) = &latest {
         let report = trainer.restore(dir)?;
@@ -321,21 +350,10 @@ fn check_resume_config(
     Ok(())
 }
 
-/// The trainer of `config`, on its envs, with an evaluation env.
-fn make_trainer(config: &TrainConfig) -> Result<Trainer, TrainError> {
-    let envs = critic_envs::make_vec(&config.env, config.num_envs)?;
-    let eval_env = critic_envs::make(&config.env)?;
-    let device = config
-        .device
-        .open()
-        .map_err(|e| TrainError::Setup(e.to_string()))?;
-    Ok(Trainer::new(config.clone(), envs, device)?.with_eval_env(eval_env))
-}
-
 /// A run folder being trained into.
-struct Session {
+struct Session<P, V, U> {
     folder: RunFolder,
-    trainer: Trainer,
+    trainer: Trainer<P, V, U>,
     log: CsvLogger,
     events: Option<EventWriter>,
     /// The last evaluation of this session.
@@ -351,11 +369,11 @@ struct Session {
     wall_offset: f64,
 }
 
-impl Session {
+impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Session<P, V, U> {
     fn train(
         mut self,
         stop: &AtomicBool,
-        mut on_iteration: impl FnMut(&Trainer, &IterationStats),
+        mut on_iteration: impl FnMut(&Trainer<P, V, U>, &IterationStats),
     ) -> Result<RunSummary, TrainError> {
         let result = self.train_loop(stop, &mut on_iteration);
         let state = match &result {
@@ -394,7 +412,7 @@ impl Session {
     fn train_loop(
         &mut self,
         stop: &AtomicBool,
-        on_iteration: &mut impl FnMut(&Trainer, &IterationStats),
+        on_iteration: &mut impl FnMut(&Trainer<P, V, U>, &IterationStats),
     ) -> Result<bool, TrainError> {
         self.write_status(RunState::Running)?;
         let start = Instant::now();
@@ -402,11 +420,8 @@ impl Session {
         let mut stopped = false;
         while !self.trainer.is_done() {
             if stop.load(Ordering::SeqCst) {
-                // A rollout collected ahead (overlap) is put back; where an env cannot save
-                // its state, that iteration is finished instead.
-                if let Some(stats) = self.trainer.pause()? {
-                    self.record(&stats, &config, start, on_iteration)?;
-                }
+                // A rollout collected ahead (overlap) is put back.
+                self.trainer.pause()?;
                 stopped = !self.trainer.is_done();
                 break;
             }
@@ -426,7 +441,7 @@ impl Session {
         stats: &IterationStats,
         config: &TrainConfig,
         start: Instant,
-        on_iteration: &mut impl FnMut(&Trainer, &IterationStats),
+        on_iteration: &mut impl FnMut(&Trainer<P, V, U>, &IterationStats),
     ) -> Result<(), TrainError> {
         let fields = row(stats, self.wall_offset + start.elapsed().as_secs_f64());
         self.log.write_row(&fields)?;
@@ -461,6 +476,7 @@ impl Session {
             self.trainer.save_checkpoint(tmp)
         })?;
         self.saved_at = Some(self.trainer.iterations_done());
+        #[cfg(feature = "plots")]
         save_curve(dir, self.trainer.config())?;
         self.write_status(RunState::Running)
     }
@@ -505,7 +521,9 @@ impl Session {
 }
 
 /// Draws `learning_curve.svg` from the run's `progress.csv`.
+#[cfg(feature = "plots")]
 fn save_curve(dir: &Path, config: &TrainConfig) -> Result<(), TrainError> {
+    use crate::plot::{Curve, Figure, Panel};
     let csv = dir.join(PROGRESS_FILE);
     let train = read_column(&csv, "episode_return")?;
     let eval = read_column(&csv, "eval_return")?;

@@ -129,7 +129,7 @@ fn tensorboard_off_writes_no_event_file() {
 #[test]
 fn tensorboards_event_accumulator_reads_the_same_scalars() {
     let venv = std::env::var("CRITIC_VENV")
-        .unwrap_or_else(|_| format!("{}/.venv", env!("CARGO_MANIFEST_DIR")));
+        .unwrap_or_else(|_| format!("{}/../.venv", env!("CARGO_MANIFEST_DIR")));
     let python = Path::new(&venv).join("bin/python");
     let has_tensorboard = python.is_file()
         && Command::new(&python)

@@ -309,16 +309,12 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
         overlap: false,
         ..config.clone()
     };
-    let mut sequential = Trainer::new(
-        sequential_config,
-        critic::envs::make_vec(&config.env, n)?,
-        config.device.open()?,
-    )?;
-    let mut trainer = Trainer::new(
-        config.clone(),
-        critic::envs::make_vec(&config.env, n)?,
-        config.device.open()?,
-    )?;
+    let mut sequential = Trainer::builder(sequential_config)
+        .envs(critic::envs::make_vec(&config.env, n)?)
+        .build()?;
+    let mut trainer = Trainer::builder(config.clone())
+        .envs(critic::envs::make_vec(&config.env, n)?)
+        .build()?;
     eprintln!(
         "critic bench: {id} ({kind}), {} ({n} envs x {per_env} steps = {batch} per iteration, env_threads {}, overlap {}), {} rounds; warming up",
         config.algo.label(),

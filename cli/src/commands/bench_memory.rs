@@ -75,8 +75,7 @@ fn config_of(algo: &str, args: &BenchMemoryArgs) -> Result<TrainConfig> {
 fn measure(algo: &str, args: &BenchMemoryArgs) -> Result<Sample> {
     let config = config_of(algo, args)?;
     let envs = critic::envs::make_vec(&config.env, config.num_envs)?;
-    let device = config.device.open()?;
-    let mut trainer = Trainer::new(config, envs, device)?;
+    let mut trainer = Trainer::builder(config).envs(envs).build()?;
     let mut steady = None;
     for i in 1..=args.iterations {
         trainer.iteration()?;

@@ -265,16 +265,12 @@ fn evaluation_episodes_are_capped() {
     config.eval_episodes = 1;
     for (cap, want) in [(0, 10_000.0), (37, 37.0)] {
         config.eval_max_episode_steps = cap;
-        let envs = critic::envs::make_vec(&config.env, config.num_envs).unwrap();
         // The raw env has no time limit: its episodes never end on their own.
         let eval = Box::new(critic::envs::classic::Pendulum::new());
-        let mut trainer = critic::Trainer::new(
-            config.clone(),
-            envs,
-            critic::device::Backend::Flex.device().unwrap(),
-        )
-        .unwrap()
-        .with_eval_env(eval);
+        let mut trainer = critic::Trainer::builder(config.clone())
+            .eval_env(eval)
+            .build()
+            .unwrap();
         let stats = trainer.iteration().unwrap();
         assert_eq!(stats.eval.unwrap().mean_length, want);
     }
@@ -332,7 +328,7 @@ fn a_full_disk_or_a_read_only_folder_fails_cleanly_and_a_copy_resumes() {
         .filter(|n| n.contains("partial"))
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
-    let device = critic::device::Backend::Flex.device().unwrap();
+    let device = critic::device::DeviceSpec::Flex.device().unwrap();
     critic::Policy::load(&copy, &device).expect("the last good checkpoint loads");
 
     // On a disk with room, the copy resumes into the same run as an uninterrupted one.
@@ -393,7 +389,7 @@ mod gymnasium {
             cmd.args(extra);
         }
         cmd.env("PYTHONPATH", fixtures()).env("RUST_BACKTRACE", "0");
-        cmd.current_dir(env!("CARGO_MANIFEST_DIR"));
+        cmd.current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
         match fault {
             Some(f) => cmd.env(critic::fault::FAULT_ENV_VAR, f),
             None => cmd.env_remove(critic::fault::FAULT_ENV_VAR),
@@ -431,7 +427,7 @@ mod gymnasium {
             let latest = critic::checkpoint::latest(&run).unwrap().unwrap();
             assert_eq!(critic::checkpoint::iteration_of(&latest), Some(9));
             let policy =
-                critic::Policy::load(&run, &critic::device::Backend::Flex.device().unwrap())
+                critic::Policy::load(&run, &critic::device::DeviceSpec::Flex.device().unwrap())
                     .unwrap();
             assert!(policy.value(&[0.1, 0.2, 0.3]).unwrap().is_finite());
             assert_eq!(

@@ -1,4 +1,16 @@
-//! The `critic` command: trains VPG-K or PPO on an env and writes a run folder.
+//! The `critic` command line, as a library: [`main`] is the whole `critic` binary.
+//!
+//! A program that registers envs of its own ([`critic::envs::register`]) and then calls
+//! [`main`] is a `critic` that knows them: `my-bin --env MyEnv-v0`, `my-bin sweep --envs
+//! MyEnv-v0`, `my-bin --evaluate RUN`, `my-bin plot` (a sweep starts its runs with the same
+//! binary, so they know the envs too).
+//!
+//! ```no_run
+//! fn main() -> anyhow::Result<()> {
+//!     // critic::envs::register("MyEnv-v0", || Ok(Box::new(MyEnv::new())))?;
+//!     critic_cli::main()
+//! }
+//! ```
 
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -7,11 +19,11 @@ use anyhow::{Context, Result, bail};
 use clap::{Parser, ValueEnum};
 use critic::TrainConfig;
 use critic::algo::{Algo, Vpg};
-use critic::device::Backend;
+use critic::device::DeviceSpec;
 use critic::run::create_fresh_run_dir;
 use indicatif::{ProgressBar, ProgressStyle};
 
-mod cli;
+mod commands;
 
 /// Train vanilla policy gradient with K value steps (VPG-K) or PPO.
 ///
@@ -152,6 +164,10 @@ fn resolve(cli: &Cli) -> Result<TrainConfig> {
             Algo::Ppo(_) => bail!(
                 "--value-steps applies to --algo vpg only; PPO's critic steps follow its epochs and minibatches"
             ),
+            Algo::Custom(c) => bail!(
+                "--value-steps applies to --algo vpg only, not to the update rule `{}`",
+                c.name
+            ),
         }
     }
     if let Some(seed) = cli.seed {
@@ -167,7 +183,7 @@ fn resolve(cli: &Cli) -> Result<TrainConfig> {
         config.overlap = overlap;
     }
     if let Some(device) = &cli.device {
-        config.device = Backend::parse(device).map_err(anyhow::Error::msg)?;
+        config.device = DeviceSpec::parse(device).map_err(anyhow::Error::msg)?;
     }
     config.validate()?;
     Ok(config)
@@ -256,14 +272,16 @@ fn watch_for_the_sweeps_end() {
     }
 }
 
-fn main() -> Result<()> {
+/// The `critic` command with this process's arguments (`std::env::args`): trains, resumes,
+/// evaluates, or runs a subcommand (`sweep`, `sweep-task`, `plot`, `bench`, `bench-memory`).
+pub fn main() -> Result<()> {
     critic::alloc::keep_large_allocations_in_heap();
     match std::env::args().nth(1).as_deref() {
-        Some("bench") => return cli::bench::main(std::env::args().skip(2)),
-        Some("bench-memory") => return cli::bench_memory::main(std::env::args().skip(2)),
-        Some("sweep") => return cli::sweep::main(std::env::args().skip(2)),
-        Some("sweep-task") => return cli::sweep::task_main(std::env::args().skip(2)),
-        Some("plot") => return cli::plot::main(std::env::args().skip(2)),
+        Some("bench") => return commands::bench::main(std::env::args().skip(2)),
+        Some("bench-memory") => return commands::bench_memory::main(std::env::args().skip(2)),
+        Some("sweep") => return commands::sweep::main(std::env::args().skip(2)),
+        Some("sweep-task") => return commands::sweep::task_main(std::env::args().skip(2)),
+        Some("plot") => return commands::plot::main(std::env::args().skip(2)),
         _ => {}
     }
     let cli = Cli::parse();
@@ -457,7 +475,7 @@ fn evaluate_run(dir: &std::path::Path, cli: &Cli) -> Result<()> {
     let env_name = cli.env.clone().unwrap_or(config.env.clone());
     start_python_if_needed(&env_name, cli.python_venv.as_deref())?;
     let device = match &cli.device {
-        Some(d) => Backend::parse(d).map_err(anyhow::Error::msg)?,
+        Some(d) => DeviceSpec::parse(d).map_err(anyhow::Error::msg)?,
         None => config.device,
     };
     let policy = critic::Policy::load(dir, &device.open()?)?;
@@ -498,7 +516,7 @@ fn record(
 ) -> Result<()> {
     use rand::SeedableRng;
     let id = critic::envs::task_id(env_name);
-    let native = critic::envs::is_classic(&id);
+    let native = critic::envs::is_classic(&id) || critic::envs::is_registered(env_name);
     if !native {
         // MuJoCo tasks record through Gymnasium's renderer, native or not.
         start_python(cli.python_venv.as_deref())?;

@@ -33,7 +33,7 @@ fn short_run(env: &str, announces: &str) {
         ])
         .arg("--out")
         .arg(&out)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
@@ -66,7 +66,7 @@ fn short_run(env: &str, announces: &str) {
             "--frame-skip".as_ref(),
             "10".as_ref(),
         ])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
@@ -331,7 +331,7 @@ fn a_run_from_before_the_native_envs_resumes_on_gymnasium() {
 /// `fault` if one is given.
 fn critic_with_fault(args: &[&std::ffi::OsStr], fault: Option<&str>) -> std::process::Output {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_critic"));
-    cmd.args(args).current_dir(env!("CARGO_MANIFEST_DIR"));
+    cmd.args(args).current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     match fault {
         Some(f) => cmd.env(critic::fault::FAULT_ENV_VAR, f),
         None => cmd.env_remove(critic::fault::FAULT_ENV_VAR),

@@ -7,13 +7,14 @@
 //! adapter (`apt-get install mesa-vulkan-drivers` gives one).
 #![allow(unused)]
 
+#[path = "../../tests/common/mod.rs"]
 mod common;
 
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
 use critic::TrainConfig;
-use critic::device::Backend;
+use critic::device::DeviceSpec;
 
 /// The rows of `progress.csv` without the timing columns.
 fn rows(run: &Path) -> Vec<String> {
@@ -23,7 +24,7 @@ fn rows(run: &Path) -> Vec<String> {
 #[test]
 fn a_build_without_a_backend_refuses_it_by_name() {
     let c = TrainConfig {
-        device: Backend::Cuda(0),
+        device: DeviceSpec::Cuda(0),
         ..TrainConfig::default()
     };
     if !cfg!(feature = "cuda") {
@@ -34,7 +35,7 @@ fn a_build_without_a_backend_refuses_it_by_name() {
         );
     }
     let text = TrainConfig {
-        device: Backend::parse("wgpu:cpu").unwrap(),
+        device: DeviceSpec::parse("wgpu:cpu").unwrap(),
         ..TrainConfig::default()
     }
     .to_toml();
@@ -45,9 +46,8 @@ fn a_build_without_a_backend_refuses_it_by_name() {
 #[test]
 fn ndarray_vpg_50_balances_cartpole_like_flex() {
     let mut config = TrainConfig::preset("vpg", "CartPole-v1").unwrap();
-    config.device = Backend::NdArray;
-    let device = config.device.open().unwrap();
-    let (recent, eval) = common::train(config, device);
+    config.device = DeviceSpec::NdArray;
+    let (recent, eval) = common::train(config);
     // The threshold of tests/learning.rs's flex test.
     assert!(
         recent >= 475.0 && eval >= 475.0,
@@ -62,7 +62,7 @@ mod wgpu {
     use critic::{ActMode, Policy};
     use rand::SeedableRng;
 
-    const WGPU: Backend = Backend::Wgpu(WgpuAdapter::Cpu);
+    const WGPU: DeviceSpec = DeviceSpec::Wgpu(WgpuAdapter::Cpu);
 
     /// Whether the machine has a Vulkan driver (an ICD file), judged apart from critic; prints
     /// why not. Where one is installed, the wgpu device must open: no skip.
@@ -145,7 +145,7 @@ mod wgpu {
         )
         .unwrap();
         let on_wgpu = Policy::load(&run, &WGPU.open().unwrap()).unwrap();
-        let on_flex = Policy::load(&run, &Backend::Flex.device().unwrap()).unwrap();
+        let on_flex = Policy::load(&run, &DeviceSpec::Flex.device().unwrap()).unwrap();
         let mut env = critic::envs::make("Pendulum-v1").unwrap();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         for seed in 0..5 {

@@ -1,0 +1,105 @@
+//! Bring your own update rule: VPG whose policy step clips the advantages, written outside
+//! critic, trained through a run folder (its settings round-trip through `config.toml`, so the
+//! resume checks them), on any network.
+//!
+//! `cargo run --release --example custom_update`
+
+use std::sync::atomic::AtomicBool;
+
+use burn::optim::GradientsParams;
+use critic::algo::{
+    ActorLearner, ActorStats, Batch, CriticLearner, CriticStats, NonFinite, UpdatePlan,
+    UpdateRng,
+};
+use critic::{PolicyNetwork, PolicyUpdate, TrainConfig, Trainer, UpdateRule, ValueNetwork};
+use serde::{Deserialize, Serialize};
+
+/// VPG with `value_steps` full-batch value steps and advantages clipped to
+/// `[-max_advantage, max_advantage]` in the policy step.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct ClippedVpg {
+    value_steps: usize,
+    max_advantage: f64,
+}
+
+impl UpdateRule for ClippedVpg {
+    const NAME: &'static str = "clipped-vpg";
+}
+
+impl PolicyUpdate for ClippedVpg {
+    fn plan(&self, _batch_len: usize, _rng: &mut UpdateRng) -> UpdatePlan {
+        UpdatePlan::default()
+    }
+
+    fn update_actor<P: PolicyNetwork>(
+        &self,
+        learner: &mut ActorLearner<'_, P>,
+        batch: &Batch,
+        _plan: &UpdatePlan,
+    ) -> Result<ActorStats, NonFinite> {
+        let m = self.max_advantage;
+        let advantages = batch.advantages.clone().clamp(-m, m);
+        let dist = learner.actor.forward(batch.obs.clone());
+        let entropy = dist.mean_entropy().into_scalar::<f32>() as f64;
+        let loss = (dist.log_prob(batch.actions.clone()) * advantages).mean().neg();
+        let grads = GradientsParams::from_grads(loss.backward(), &*learner.actor);
+        let policy_loss = loss.into_scalar::<f32>() as f64;
+        let policy_grad_norm = learner.step_params(grads, || "the policy step".into())?;
+        Ok(ActorStats {
+            policy_loss,
+            entropy,
+            policy_grad_norm,
+            ..ActorStats::default()
+        })
+    }
+
+    fn update_critic<V: ValueNetwork>(
+        &self,
+        learner: &mut CriticLearner<'_, V>,
+        batch: &Batch,
+        _plan: &UpdatePlan,
+    ) -> Result<CriticStats, NonFinite> {
+        let (mut first, mut norms) = (0.0, 0.0);
+        for k in 0..self.value_steps {
+            let during = || format!("value step {}", k + 1);
+            let (loss, norm) = learner.value_step(batch.obs.clone(), batch.returns.clone(), during)?;
+            if k == 0 {
+                first = loss;
+            }
+            norms += norm;
+        }
+        Ok(CriticStats {
+            value_loss_before: first,
+            value_loss_after: learner.batch_value_loss(batch, || "the end".into())?,
+            value_grad_norm: norms / self.value_steps as f64,
+        })
+    }
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let rule = ClippedVpg {
+        value_steps: 20,
+        max_advantage: 2.0,
+    };
+    let mut config = TrainConfig::preset("vpg", "CartPole-v1")?;
+    config.total_steps = 20 * config.batch_size() as u64;
+    let out = std::env::temp_dir().join(format!("critic-custom-update-{}", std::process::id()));
+    let stop = AtomicBool::new(false);
+    let builder = |total_steps| {
+        let config = TrainConfig {
+            total_steps,
+            ..config.clone()
+        };
+        Trainer::builder(config).update(rule.clone())
+    };
+    critic::run_with(builder(config.total_steps / 2), &out, &stop, |_, _| {})?;
+    let saved = std::fs::read_to_string(out.join("config.toml"))?;
+    let algo = saved.split("[algo]").nth(1).unwrap_or_default().split("\n[").next().unwrap_or_default();
+    println!("config.toml records the rule:\n[algo]{algo}");
+    let summary = critic::resume_with(builder(config.total_steps), &out, &stop, |_, s| {
+        println!("iteration {}: return {:?}", s.iteration, s.episode_return);
+    })?;
+    println!("trained {} env steps with `clipped-vpg`; recent return {:?}", summary.env_steps, summary.recent_return);
+    std::fs::remove_dir_all(&out)?;
+    Ok(())
+}
