@@ -22,7 +22,10 @@ fn repo_root() -> PathBuf {
         if dir.join("README.md").is_file() && dir.join("docs").is_dir() {
             return dir;
         }
-        assert!(dir.pop(), "no folder above the crate has README.md and docs/");
+        assert!(
+            dir.pop(),
+            "no folder above the crate has README.md and docs/"
+        );
     }
 }
 
@@ -113,7 +116,9 @@ fn heading_anchors(text: &str) -> BTreeSet<String> {
         let mut plain = String::new();
         let mut rest = title.trim();
         while let Some(at) = rest.find("](") {
-            let Some(end) = rest[at..].find(')') else { break };
+            let Some(end) = rest[at..].find(')') else {
+                break;
+            };
             plain.push_str(&rest[..at]);
             rest = &rest[at + end + 1..];
         }
@@ -144,10 +149,7 @@ fn every_relative_link_resolves() {
         let text = std::fs::read_to_string(root.join(&file))
             .unwrap_or_else(|e| panic!("cannot read {}: {e}", file.display()));
         for target in link_targets(&text) {
-            if target.is_empty()
-                || target.contains("://")
-                || target.starts_with("mailto:")
-            {
+            if target.is_empty() || target.contains("://") || target.starts_with("mailto:") {
                 continue;
             }
             checked += 1;
@@ -166,7 +168,11 @@ fn every_relative_link_resolves() {
                     .iter()
                     .any(|p| Path::new(p) == resolved);
                 if !elsewhere {
-                    broken.push(format!("{}: `{target}`: no file {}", file.display(), resolved.display()));
+                    broken.push(format!(
+                        "{}: `{target}`: no file {}",
+                        file.display(),
+                        resolved.display()
+                    ));
                 }
                 continue;
             }
@@ -182,7 +188,10 @@ fn every_relative_link_resolves() {
             }
         }
     }
-    assert!(checked > 20, "only {checked} relative links found: is the parser broken?");
+    assert!(
+        checked > 20,
+        "only {checked} relative links found: is the parser broken?"
+    );
     assert!(broken.is_empty(), "broken links:\n{}", broken.join("\n"));
 }
 
@@ -297,17 +306,20 @@ struct Invocation {
 fn invocation(line: &str) -> Option<Invocation> {
     let mut words = words(line);
     while words.first().is_some_and(|w| {
-        w.split_once('=')
-            .is_some_and(|(k, _)| !k.is_empty() && k.chars().all(|c| c.is_ascii_uppercase() || c == '_'))
+        w.split_once('=').is_some_and(|(k, _)| {
+            !k.is_empty() && k.chars().all(|c| c.is_ascii_uppercase() || c == '_')
+        })
     }) {
         words.remove(0);
     }
     let args: Vec<String> = match words.first().map(String::as_str) {
         Some("critic" | "target/release/critic" | "./target/release/critic") => words[1..].to_vec(),
-        Some("cargo") if words.get(1).is_some_and(|w| w == "run") => match words.iter().position(|w| w == "--") {
-            Some(at) => words[at + 1..].to_vec(),
-            None => Vec::new(),
-        },
+        Some("cargo") if words.get(1).is_some_and(|w| w == "run") => {
+            match words.iter().position(|w| w == "--") {
+                Some(at) => words[at + 1..].to_vec(),
+                None => Vec::new(),
+            }
+        }
         _ => return None,
     };
     // The command ends at a shell operator; `> FILE` redirects its output.
@@ -360,7 +372,11 @@ fn every_documented_critic_command_parses() {
     let mut failures = Vec::new();
     let mut ran = 0;
     let mut files = vec![PathBuf::from("README.md"), PathBuf::from("CONTRIBUTING.md")];
-    files.extend(doc_files(&root).into_iter().filter(|f| f.starts_with("docs")));
+    files.extend(
+        doc_files(&root)
+            .into_iter()
+            .filter(|f| f.starts_with("docs")),
+    );
     for file in files {
         let text = std::fs::read_to_string(root.join(&file)).unwrap();
         for block in shell_blocks(&text) {
@@ -375,7 +391,9 @@ fn every_documented_critic_command_parses() {
                     }
                     continue;
                 }
-                let Some(inv) = invocation(&line) else { continue };
+                let Some(inv) = invocation(&line) else {
+                    continue;
+                };
                 if inv.args.iter().any(|a| a.contains("...")) {
                     failures.push(format!(
                         "{}: `{line}`: a placeholder in a sh block (use a text block for it)",
@@ -404,8 +422,15 @@ fn every_documented_critic_command_parses() {
             }
         }
     }
-    assert!(ran > 20, "only {ran} critic commands found: is the parser broken?");
-    assert!(failures.is_empty(), "commands that do not parse:\n{}", failures.join("\n\n"));
+    assert!(
+        ran > 20,
+        "only {ran} critic commands found: is the parser broken?"
+    );
+    assert!(
+        failures.is_empty(),
+        "commands that do not parse:\n{}",
+        failures.join("\n\n")
+    );
 }
 
 /// `critic --print-config`'s TOML as `key` (dotted for tables: `algo.value_steps`) -> value,
@@ -420,7 +445,11 @@ fn printed_keys(args: &[&str]) -> BTreeMap<String, String> {
         .current_dir(dir.path())
         .output()
         .unwrap();
-    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
     let text = String::from_utf8(output.stdout).unwrap();
     let mut keys = BTreeMap::new();
     let mut table = String::new();
@@ -434,7 +463,9 @@ fn printed_keys(args: &[&str]) -> BTreeMap<String, String> {
             table = format!("{name}.");
             continue;
         }
-        let (key, value) = line.split_once(" = ").unwrap_or_else(|| panic!("not `key = value`: {line}"));
+        let (key, value) = line
+            .split_once(" = ")
+            .unwrap_or_else(|| panic!("not `key = value`: {line}"));
         let mut value = value.to_string();
         while value.starts_with('[') && !value.ends_with(']') {
             value.push_str(lines.next().expect("an array ends").trim());
@@ -483,10 +514,14 @@ fn documented_keys(text: &str) -> BTreeMap<String, String> {
             continue;
         }
         let key = cells[0].strip_prefix('`').and_then(|c| c.strip_suffix('`'));
-        let key = key.unwrap_or_else(|| panic!("docs/config.md: a key row without a `key`: {line}"));
+        let key =
+            key.unwrap_or_else(|| panic!("docs/config.md: a key row without a `key`: {line}"));
         let default = cells[1].trim_matches('`');
         let previous = keys.insert(key.to_string(), normalize_value(default));
-        assert!(previous.is_none(), "docs/config.md has two rows for `{key}`");
+        assert!(
+            previous.is_none(),
+            "docs/config.md has two rows for `{key}`"
+        );
     }
     keys
 }
@@ -501,16 +536,35 @@ fn config_md_lists_every_key_with_its_default() {
     // Every key outside `[algo]` has the same default for both algorithms.
     for (key, value) in &ppo {
         if !key.starts_with("algo.") {
-            assert_eq!(vpg.get(key), Some(value), "`{key}`'s default differs between vpg and ppo");
+            assert_eq!(
+                vpg.get(key),
+                Some(value),
+                "`{key}`'s default differs between vpg and ppo"
+            );
         }
     }
     // `algo.name` is documented with VPG's default; PPO's own keys with their defaults.
     let mut expected = vpg.clone();
-    expected.extend(ppo.into_iter().filter(|(k, _)| k.starts_with("algo.") && k != "algo.name"));
-    let missing: Vec<_> = expected.keys().filter(|k| !documented.contains_key(*k)).collect();
-    let extra: Vec<_> = documented.keys().filter(|k| !expected.contains_key(*k)).collect();
-    assert!(missing.is_empty(), "docs/config.md lacks the keys {missing:?}");
-    assert!(extra.is_empty(), "docs/config.md documents keys critic does not have: {extra:?}");
+    expected.extend(
+        ppo.into_iter()
+            .filter(|(k, _)| k.starts_with("algo.") && k != "algo.name"),
+    );
+    let missing: Vec<_> = expected
+        .keys()
+        .filter(|k| !documented.contains_key(*k))
+        .collect();
+    let extra: Vec<_> = documented
+        .keys()
+        .filter(|k| !expected.contains_key(*k))
+        .collect();
+    assert!(
+        missing.is_empty(),
+        "docs/config.md lacks the keys {missing:?}"
+    );
+    assert!(
+        extra.is_empty(),
+        "docs/config.md documents keys critic does not have: {extra:?}"
+    );
     for (key, value) in &expected {
         assert_eq!(
             &documented[key], value,
@@ -519,12 +573,31 @@ fn config_md_lists_every_key_with_its_default() {
     }
 }
 
+/// The README is the ten-minute read; depth goes to docs/.
+#[test]
+fn readme_stays_short() {
+    let text = std::fs::read_to_string(repo_root().join("README.md")).unwrap();
+    let lines = text.lines().count();
+    assert!(
+        lines <= 250,
+        "README.md has {lines} lines; move detail into docs/ (at most 250)"
+    );
+}
+
 #[test]
 fn github_anchors_follow_githubs_rules() {
-    let anchors = heading_anchors("# critic\n## Set up\n## `critic bench`\n## Resume, crashes and Ctrl-C\n## Set up\n```sh\n# not a heading\n```\n");
-    let expected: BTreeSet<String> = ["critic", "set-up", "critic-bench", "resume-crashes-and-ctrl-c", "set-up-1"]
-        .into_iter()
-        .map(String::from)
-        .collect();
+    let anchors = heading_anchors(
+        "# critic\n## Set up\n## `critic bench`\n## Resume, crashes and Ctrl-C\n## Set up\n```sh\n# not a heading\n```\n",
+    );
+    let expected: BTreeSet<String> = [
+        "critic",
+        "set-up",
+        "critic-bench",
+        "resume-crashes-and-ctrl-c",
+        "set-up-1",
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect();
     assert_eq!(anchors, expected);
 }
