@@ -315,10 +315,12 @@ fn invocation(line: &str) -> Option<Invocation> {
     let args: Vec<String> = match words.first().map(String::as_str) {
         Some("critic" | "target/release/critic" | "./target/release/critic") => words[1..].to_vec(),
         Some("cargo") if words.get(1).is_some_and(|w| w == "run") => {
-            match words.iter().position(|w| w == "--") {
-                Some(at) => words[at + 1..].to_vec(),
-                None => Vec::new(),
+            let at = words.iter().position(|w| w == "--").unwrap_or(words.len());
+            // An example is not the `critic` command.
+            if words[2..at].iter().any(|w| w.starts_with("--example")) {
+                return None;
             }
+            words.get(at + 1..).map_or(Vec::new(), <[String]>::to_vec)
         }
         _ => return None,
     };
