@@ -20,8 +20,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         algo: Algo::Vpg(Vpg { value_steps: 50 }),
         num_envs: 8,
         num_steps: 128,
-        total_steps: 30 * 1024,
-        eval_every: 10 * 1024,
+        total_steps: 120 * 1024,
+        eval_every: 40 * 1024,
         ..TrainConfig::default()
     };
     let out = std::env::temp_dir().join(format!("critic-custom-env-{}", std::process::id()));

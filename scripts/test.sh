@@ -42,10 +42,17 @@ features="ndarray,wgpu,fault-injection"
 cargo test --release --workspace --features "$features"
 # Without the default features too, so that the code without Python and without the other
 # backends is type-checked as well.
-DOCS_RS=1 cargo check --release -p critic --no-default-features --features cuda
+DOCS_RS=1 cargo check --release -p critic-cli --no-default-features --features cuda
 # This file is compiled out when the feature is on, so the workspace run above skips it.
 cargo test --release -p critic-envs --no-default-features --test gymnasium_disabled
 cargo build --release --workspace --benches --features "$features"
+# The library's examples, each a complete program that trains briefly (the test build's
+# features, so nothing is built again but the examples).
+for example in custom_env custom_network custom_update; do
+  cargo run --release --features "$features" --example "$example"
+done
+# A crate of its own, outside the workspace, takes critic with its default features.
+bash scripts/dependent-test.sh
 # `critic sweep --launcher slurm` against a real one-node Slurm (SKIPPED without root/apt-get).
 bash scripts/slurm-test.sh "$features"
 
@@ -54,7 +61,7 @@ bash scripts/slurm-test.sh "$features"
 # features as by the test build above (a bench brings the dev-dependencies' features in, and
 # Cargo.toml names the crates whose features numpy turns on): then these builds recompile
 # critic alone, not Burn's whole stack again.
-same_deps=(--features "$features" --bin critic --bench vpg_update)
+same_deps=(-p critic-cli -p critic --features "$features" --bin critic --bench vpg_update)
 cargo build --release --no-default-features "${same_deps[@]}"
 out=$(mktemp -d)
 bin="${CARGO_TARGET_DIR:-target}/release/critic"

@@ -41,6 +41,14 @@
 //! `plots` (figures).
 #![warn(missing_docs)]
 
+// The Rust code of README.md and docs/library.md compiles (as doctests).
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
+#[cfg(doctest)]
+#[doc = include_str!("../docs/library.md")]
+struct LibraryDocDoctests;
+
 pub mod algo;
 #[doc(hidden)]
 pub mod alloc;

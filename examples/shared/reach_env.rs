@@ -57,7 +57,8 @@ impl Env for Reach {
         }
         let mut rng = ChaCha8Rng::seed_from_u64(self.seed.wrapping_add(self.resets << 32));
         self.resets += 1;
-        self.x = rng.random_range(-1.0..1.0);
+        // Uniform in [-1, 1), from 53 random bits.
+        self.x = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
         Ok(Reset {
             obs: vec![self.x],
             info: Info::default(),

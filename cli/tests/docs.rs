@@ -12,7 +12,7 @@ use std::process::Command;
 
 /// Pages that another change writes (the library's API, being redesigned): a link to them is
 /// allowed while they do not exist. Once they do, their links and anchors are checked like any.
-const PAGES_WRITTEN_ELSEWHERE: [&str; 2] = ["docs/library.md", "docs/architecture.md"];
+const PAGES_WRITTEN_ELSEWHERE: [&str; 0] = [];
 
 /// The repository root: the nearest folder above this crate's manifest that has README.md and
 /// docs/ (this file may live in the root crate or in a crate below it).
