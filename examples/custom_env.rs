@@ -32,14 +32,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..config.clone()
     };
     let first = critic::run(&half, &out, &stop, |_, _| {})?;
-    println!("trained {} env steps into {}", first.env_steps, out.display());
+    println!(
+        "trained {} env steps into {}",
+        first.env_steps,
+        out.display()
+    );
     let summary = critic::resume(&config, &out, &stop, |_, s| {
         if let Some(eval) = &s.eval {
-            println!("{} env steps: evaluation return {:.1}", s.env_steps, eval.mean_return);
+            println!(
+                "{} env steps: evaluation return {:.1}",
+                s.env_steps, eval.mean_return
+            );
         }
     })?;
-    let eval = summary.last_eval.expect("the last iteration evaluates").mean_return;
-    println!("resumed to {} env steps: evaluation return {eval:.1} (a random policy: about -25)", summary.env_steps);
+    let eval = summary
+        .last_eval
+        .expect("the last iteration evaluates")
+        .mean_return;
+    println!(
+        "resumed to {} env steps: evaluation return {eval:.1} (a random policy: about -25)",
+        summary.env_steps
+    );
 
     let policy = Policy::load(&out, &burn::tensor::Device::flex())?;
     let mut env = critic::envs::make("Reach-v0")?;
@@ -49,7 +62,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         gamma: config.gamma,
         max_steps: 50,
     };
-    println!("the saved policy: {:.1}", policy.evaluate(env.as_mut(), settings)?.mean_return);
+    println!(
+        "the saved policy: {:.1}",
+        policy.evaluate(env.as_mut(), settings)?.mean_return
+    );
     std::fs::remove_dir_all(&out)?;
     if eval < -15.0 {
         return Err(format!("VPG-50 did not learn Reach-v0: evaluation return {eval:.1}").into());

@@ -119,10 +119,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut resumed = builder().build()?;
     resumed.restore(&dir)?;
     let again = resumed.iteration()?;
-    assert_eq!(next.update, again.update, "the resumed trainer computes the same update");
+    assert_eq!(
+        next.update, again.update,
+        "the resumed trainer computes the same update"
+    );
     trainer.train(|s| {
         if s.iteration % 10 == 0 {
-            println!("iteration {}: recent return {:?}", s.iteration, s.episode_return);
+            println!(
+                "iteration {}: recent return {:?}",
+                s.iteration, s.episode_return
+            );
         }
     })?;
 

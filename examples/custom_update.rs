@@ -8,8 +8,7 @@ use std::sync::atomic::AtomicBool;
 
 use burn::optim::GradientsParams;
 use critic::algo::{
-    ActorLearner, ActorStats, Batch, CriticLearner, CriticStats, NonFinite, UpdatePlan,
-    UpdateRng,
+    ActorLearner, ActorStats, Batch, CriticLearner, CriticStats, NonFinite, UpdatePlan, UpdateRng,
 };
 use critic::{PolicyNetwork, PolicyUpdate, TrainConfig, Trainer, UpdateRule, ValueNetwork};
 use serde::{Deserialize, Serialize};
@@ -41,7 +40,9 @@ impl PolicyUpdate for ClippedVpg {
         let advantages = batch.advantages.clone().clamp(-m, m);
         let dist = learner.actor.forward(batch.obs.clone());
         let entropy = dist.mean_entropy().into_scalar::<f32>() as f64;
-        let loss = (dist.log_prob(batch.actions.clone()) * advantages).mean().neg();
+        let loss = (dist.log_prob(batch.actions.clone()) * advantages)
+            .mean()
+            .neg();
         let grads = GradientsParams::from_grads(loss.backward(), &*learner.actor);
         let policy_loss = loss.into_scalar::<f32>() as f64;
         let policy_grad_norm = learner.step_params(grads, || "the policy step".into())?;
@@ -62,7 +63,8 @@ impl PolicyUpdate for ClippedVpg {
         let (mut first, mut norms) = (0.0, 0.0);
         for k in 0..self.value_steps {
             let during = || format!("value step {}", k + 1);
-            let (loss, norm) = learner.value_step(batch.obs.clone(), batch.returns.clone(), during)?;
+            let (loss, norm) =
+                learner.value_step(batch.obs.clone(), batch.returns.clone(), during)?;
             if k == 0 {
                 first = loss;
             }
@@ -94,12 +96,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     critic::run_with(builder(config.total_steps / 2), &out, &stop, |_, _| {})?;
     let saved = std::fs::read_to_string(out.join("config.toml"))?;
-    let algo = saved.split("[algo]").nth(1).unwrap_or_default().split("\n[").next().unwrap_or_default();
+    let algo = saved
+        .split("[algo]")
+        .nth(1)
+        .unwrap_or_default()
+        .split("\n[")
+        .next()
+        .unwrap_or_default();
     println!("config.toml records the rule:\n[algo]{algo}");
     let summary = critic::resume_with(builder(config.total_steps), &out, &stop, |_, s| {
         println!("iteration {}: return {:?}", s.iteration, s.episode_return);
     })?;
-    println!("trained {} env steps with `clipped-vpg`; recent return {:?}", summary.env_steps, summary.recent_return);
+    println!(
+        "trained {} env steps with `clipped-vpg`; recent return {:?}",
+        summary.env_steps, summary.recent_return
+    );
     std::fs::remove_dir_all(&out)?;
     Ok(())
 }

@@ -36,7 +36,9 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::algo::{Agent, Algo, Batch, CustomAlgo, NonFinite, PolicyUpdate, UpdateRule, UpdateStats};
+use crate::algo::{
+    Agent, Algo, Batch, CustomAlgo, NonFinite, PolicyUpdate, UpdateRule, UpdateStats,
+};
 use crate::buffer::{RolloutBuffer, explained_variance};
 use crate::checkpoint::{self as ckpt, RngState, Spaces};
 use crate::config::{ConfigError, TrainConfig};
@@ -208,9 +210,10 @@ impl TrainerBuilder {
             envs: None,
             eval_env: EvalEnv::ByName,
             networks: NetworkFactory::Config(|config, shape, rng| {
-                let actor = config
-                    .actor
-                    .init(shape.obs_dim, &shape.action_space, rng, &shape.device);
+                let actor =
+                    config
+                        .actor
+                        .init(shape.obs_dim, &shape.action_space, rng, &shape.device);
                 let critic = config.critic.init(shape.obs_dim, rng, &shape.device);
                 (actor, critic)
             }),
@@ -298,10 +301,7 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> TrainerBu
         }
         let config = self.config;
         config.validate()?;
-        let device = config
-            .device
-            .open()
-            .map_err(TrainError::Device)?;
+        let device = config.device.open().map_err(TrainError::Device)?;
         let (envs, eval_env) = match (self.envs, self.eval_env) {
             (Some(envs), EvalEnv::Given(env)) => (envs, Some(env)),
             (Some(envs), _) => (envs, None),

@@ -27,16 +27,30 @@ fn a_registered_env_gets_the_command_line_and_sweeps() {
     assert!(bin.is_file(), "{} is not built", bin.display());
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
-    let text = ok(Command::new(&bin).args(["--env", "Reach-v0", "--total-steps", "4096", "--out"]).arg(&run));
-    assert!(text.contains("env Reach-v0: registered by this program"), "{text}");
+    let text = ok(Command::new(&bin)
+        .args(["--env", "Reach-v0", "--total-steps", "4096", "--out"])
+        .arg(&run));
+    assert!(
+        text.contains("env Reach-v0: registered by this program"),
+        "{text}"
+    );
     assert!(run.join("checkpoints/latest").is_file());
-    let text = ok(Command::new(&bin).args(["--evaluate"]).arg(&run).args(["--episodes", "2"]));
+    let text = ok(Command::new(&bin)
+        .args(["--evaluate"])
+        .arg(&run)
+        .args(["--episodes", "2"]));
     assert!(text.contains("Reach-v0"), "{text}");
-    assert!(ok(Command::new(&bin).arg("--list-envs")).lines().any(|l| l == "Reach-v0"));
+    assert!(
+        ok(Command::new(&bin).arg("--list-envs"))
+            .lines()
+            .any(|l| l == "Reach-v0")
+    );
 
     let sweep = dir.path().join("sweep");
     ok(Command::new(&bin)
-        .args(["sweep", "--envs", "Reach-v0", "--algos", "vpg:5", "--seeds", "1-2"])
+        .args([
+            "sweep", "--envs", "Reach-v0", "--algos", "vpg:5", "--seeds", "1-2",
+        ])
         .args(["--total-steps", "2048", "--jobs", "2", "--out"])
         .arg(&sweep));
     for seed in [1, 2] {
@@ -53,5 +67,8 @@ fn a_registered_env_gets_the_command_line_and_sweeps() {
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("unknown env `Reach-v0`"), "{err}");
+    assert!(
+        !out.status.success() && err.contains("unknown env `Reach-v0`"),
+        "{err}"
+    );
 }

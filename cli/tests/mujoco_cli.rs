@@ -331,7 +331,8 @@ fn a_run_from_before_the_native_envs_resumes_on_gymnasium() {
 /// `fault` if one is given.
 fn critic_with_fault(args: &[&std::ffi::OsStr], fault: Option<&str>) -> std::process::Output {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_critic"));
-    cmd.args(args).current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+    cmd.args(args)
+        .current_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     match fault {
         Some(f) => cmd.env(critic::fault::FAULT_ENV_VAR, f),
         None => cmd.env_remove(critic::fault::FAULT_ENV_VAR),

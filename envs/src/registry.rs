@@ -60,7 +60,9 @@ pub fn known_env_ids() -> Vec<String> {
 pub type EnvFactory = dyn Fn() -> Result<Box<dyn Env>, EnvError> + Send + Sync;
 
 fn registered() -> std::sync::RwLockReadGuard<'static, BTreeMap<String, Arc<EnvFactory>>> {
-    REGISTERED.read().unwrap_or_else(|poisoned| poisoned.into_inner())
+    REGISTERED
+        .read()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 static REGISTERED: RwLock<BTreeMap<String, Arc<EnvFactory>>> = RwLock::new(BTreeMap::new());

@@ -82,7 +82,9 @@ impl Env for Reach {
     }
     /// Its whole state, so that a resumed run goes on exactly.
     fn save_state(&self) -> Result<Option<EnvState>, EnvError> {
-        Ok(Some(serde_json::json!({ "x": self.x, "seed": self.seed, "resets": self.resets })))
+        Ok(Some(
+            serde_json::json!({ "x": self.x, "seed": self.seed, "resets": self.resets }),
+        ))
     }
     fn load_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
         let bad = || EnvError::Other {

@@ -70,8 +70,9 @@ impl Optimizer for FusedAdam {
         grad: Tensor<D>,
         state: Option<Self::State<D>>,
     ) -> (Tensor<D>, Option<Self::State<D>>) {
-        let fusable =
-            |t: &Tensor<D>| crate::device::DeviceSpec::is_flex(&t.device()) && t.dtype() == DType::F32;
+        let fusable = |t: &Tensor<D>| {
+            crate::device::DeviceSpec::is_flex(&t.device()) && t.dtype() == DType::F32
+        };
         let state_fusable = state.as_ref().is_none_or(|s| {
             let m = &s.momentum;
             m.max_moment_2.is_none() && fusable(&m.moment_1) && fusable(&m.moment_2)

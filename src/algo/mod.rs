@@ -234,7 +234,12 @@ impl CustomAlgo {
                     other.type_str()
                 ));
             }
-            Err(e) => return Err(format!("the update rule `{}` does not serialise: {e}", U::NAME)),
+            Err(e) => {
+                return Err(format!(
+                    "the update rule `{}` does not serialise: {e}",
+                    U::NAME
+                ));
+            }
         };
         if settings.contains_key("name") {
             return Err(format!(
@@ -299,8 +304,12 @@ impl<'de> Deserialize<'de> for Algo {
         };
         let settings = toml::Value::Table(table);
         match name.as_str() {
-            "vpg" => Vpg::deserialize(settings).map(Algo::Vpg).map_err(D::Error::custom),
-            "ppo" => Ppo::deserialize(settings).map(Algo::Ppo).map_err(D::Error::custom),
+            "vpg" => Vpg::deserialize(settings)
+                .map(Algo::Vpg)
+                .map_err(D::Error::custom),
+            "ppo" => Ppo::deserialize(settings)
+                .map(Algo::Ppo)
+                .map_err(D::Error::custom),
             _ => match settings {
                 toml::Value::Table(settings) => Ok(Algo::Custom(CustomAlgo { name, settings })),
                 _ => unreachable!("made from a table"),

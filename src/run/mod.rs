@@ -28,12 +28,12 @@ pub use folder::{
     is_locked, killed_note, read_status, was_killed,
 };
 
+use crate::algo::PolicyUpdate;
 use crate::checkpoint::{self, CONFIG_FILE, write_durably};
 use crate::config::{TrainConfig, first_difference, value_of};
 use crate::error::TrainError;
 use crate::eval::EvalStats;
 use crate::logger::{CsvLogger, numbers, read_column, row};
-use crate::algo::PolicyUpdate;
 use crate::nn::{PolicyNetwork, ValueNetwork};
 use crate::trainer::{IterationStats, Trainer, TrainerBuilder};
 use tensorboard::EventWriter;
@@ -83,7 +83,12 @@ pub fn run(
     stop: &AtomicBool,
     on_iteration: impl FnMut(&Trainer, &IterationStats),
 ) -> Result<RunSummary, TrainError> {
-    run_with(Trainer::builder(config.clone()), out_dir, stop, on_iteration)
+    run_with(
+        Trainer::builder(config.clone()),
+        out_dir,
+        stop,
+        on_iteration,
+    )
 }
 
 /// [`run`] with a trainer of your own making: envs, networks or an update rule of yours (see
@@ -147,7 +152,12 @@ pub fn resume(
     stop: &AtomicBool,
     on_iteration: impl FnMut(&Trainer, &IterationStats),
 ) -> Result<RunSummary, TrainError> {
-    resume_with(Trainer::builder(config.clone()), out_dir, stop, on_iteration)
+    resume_with(
+        Trainer::builder(config.clone()),
+        out_dir,
+        stop,
+        on_iteration,
+    )
 }
 
 /// [`resume`] with a trainer of your own making (see [`run_with`]): `builder` must give the
