@@ -10,15 +10,17 @@ use burn::optim::GradientsParams;
 use critic::algo::{
     ActorLearner, ActorStats, Batch, CriticLearner, CriticStats, NonFinite, UpdatePlan, UpdateRng,
 };
-use critic::{PolicyNetwork, PolicyUpdate, TrainConfig, Trainer, UpdateRule, ValueNetwork};
+use critic::{PolicyNetwork, PolicyUpdate, TrainConfig, Trainer, UpdateRule, ValueNetwork, Vpg};
 use serde::{Deserialize, Serialize};
 
-/// VPG with `value_steps` full-batch value steps and advantages clipped to
-/// `[-max_advantage, max_advantage]` in the policy step.
+/// VPG with advantages clipped to `[-max_advantage, max_advantage]` in the policy step, and
+/// critic's own VPG value steps (`value_steps` full-batch steps).
 #[derive(Clone, Debug, Serialize, Deserialize)]
-struct ClippedVpg {
-    value_steps: usize,
-    max_advantage: f64,
+pub struct ClippedVpg {
+    /// Full-batch value steps per iteration.
+    pub value_steps: usize,
+    /// The largest advantage, in absolute value, the policy step uses.
+    pub max_advantage: f64,
 }
 
 impl UpdateRule for ClippedVpg {
@@ -58,23 +60,13 @@ impl PolicyUpdate for ClippedVpg {
         &self,
         learner: &mut CriticLearner<'_, V>,
         batch: &Batch,
-        _plan: &UpdatePlan,
+        plan: &UpdatePlan,
     ) -> Result<CriticStats, NonFinite> {
-        let (mut first, mut norms) = (0.0, 0.0);
-        for k in 0..self.value_steps {
-            let during = || format!("value step {}", k + 1);
-            let (loss, norm) =
-                learner.value_step(batch.obs.clone(), batch.returns.clone(), during)?;
-            if k == 0 {
-                first = loss;
-            }
-            norms += norm;
-        }
-        Ok(CriticStats {
-            value_loss_before: first,
-            value_loss_after: learner.batch_value_loss(batch, || "the end".into())?,
-            value_grad_norm: norms / self.value_steps as f64,
-        })
+        // The critic's half as critic's VPG takes it.
+        let vpg = Vpg {
+            value_steps: self.value_steps,
+        };
+        vpg.update_critic(learner, batch, plan)
     }
 }
 

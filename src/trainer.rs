@@ -176,7 +176,9 @@ pub struct TrainerBuilder<P = Actor, V = Critic, U = Algo> {
     eval_env: EvalEnv,
     networks: NetworkFactory<P, V>,
     update: U,
-    /// A mistake found on the way, reported by [`TrainerBuilder::build`].
+    /// Whether [`TrainerBuilder::update`] gave the rule (else `update` is `config.algo`).
+    rule_given: bool,
+    /// A rule's settings that do not serialise, reported by [`TrainerBuilder::build`].
     error: Option<TrainError>,
 }
 
@@ -198,12 +200,6 @@ enum EvalEnv {
 
 impl TrainerBuilder {
     fn new(config: TrainConfig) -> Self {
-        let error = match &config.algo {
-            Algo::Custom(custom) => Some(TrainError::Config(ConfigError::Invalid(
-                custom.not_built_in(),
-            ))),
-            _ => None,
-        };
         Self {
             update: config.algo.clone(),
             config,
@@ -217,7 +213,8 @@ impl TrainerBuilder {
                 let critic = config.critic.init(shape.obs_dim, rng, &shape.device);
                 (actor, critic)
             }),
-            error,
+            rule_given: false,
+            error: None,
         }
     }
 }
@@ -257,6 +254,7 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> TrainerBu
             eval_env: self.eval_env,
             networks: NetworkFactory::Given(Box::new(make)),
             update: self.update,
+            rule_given: self.rule_given,
             error: self.error,
         }
     }
@@ -265,20 +263,20 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> TrainerBu
     /// (and a run folder's `config.toml`) records it as `[algo]` with `name = U2::NAME` and
     /// the rule's settings, so that a resume can check it is the same rule.
     pub fn update<U2: UpdateRule>(mut self, rule: U2) -> TrainerBuilder<P, V, U2> {
-        let mut error = self.error.take().filter(|e| {
-            // The only mistake a rule of one's own mends: a config naming a rule not built in.
-            !matches!(e, TrainError::Config(ConfigError::Invalid(m)) if m.starts_with("unknown algo"))
-        });
-        match CustomAlgo::of(&rule) {
-            Ok(custom) => self.config.algo = Algo::Custom(custom),
-            Err(e) => error = error.or(Some(TrainError::Config(ConfigError::Invalid(e)))),
-        }
+        let error = match CustomAlgo::of(&rule) {
+            Ok(custom) => {
+                self.config.algo = Algo::Custom(custom);
+                None
+            }
+            Err(e) => Some(TrainError::Config(ConfigError::Invalid(e))),
+        };
         TrainerBuilder {
             config: self.config,
             envs: self.envs,
             eval_env: self.eval_env,
             networks: self.networks,
             update: rule,
+            rule_given: true,
             error,
         }
     }
@@ -300,6 +298,11 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> TrainerBu
             return Err(error);
         }
         let config = self.config;
+        if let Algo::Custom(custom) = &config.algo
+            && !self.rule_given
+        {
+            return Err(ConfigError::Invalid(custom.not_built_in()).into());
+        }
         config.validate()?;
         let device = config.device.open().map_err(TrainError::Device)?;
         let (envs, eval_env) = match (self.envs, self.eval_env) {

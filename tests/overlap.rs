@@ -152,6 +152,10 @@ fn a_rollout_collected_ahead_is_put_back_before_a_checkpoint() {
     ] {
         let read = |d: &str| std::fs::read(dir.path().join(d).join(file)).unwrap();
         assert!(read("plain") == read("ahead"), "{file} differs");
+        assert!(
+            read("plain") == read("paused"),
+            "{file} differs after the pause"
+        );
     }
     // The rollout put back is collected again, the same.
     for _ in 0..2 {
