@@ -3,7 +3,7 @@
 //! evaluation and `Policy::load`. A binary that registers it and calls `critic_cli::main()`
 //! gets the whole command line for it too, sweeps included (see `cli/examples/custom_cli.rs`).
 //!
-//! `cargo run --release --example custom_env`
+//! `cargo run --release -p critic --example custom_env`
 
 #[path = "shared/reach_env.rs"]
 mod reach_env;

@@ -1,7 +1,7 @@
 //! Bring your own networks: a policy and a value network of your own (any Burn module), trained
 //! by critic's VPG-50 on Pendulum, checkpointed, resumed bit for bit and loaded as a `Policy`.
 //!
-//! `cargo run --release --example custom_network`
+//! `cargo run --release -p critic --example custom_network`
 
 use burn::module::{Module, Param};
 use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};

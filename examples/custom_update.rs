@@ -2,7 +2,7 @@
 //! critic, trained through a run folder (its settings round-trip through `config.toml`, so the
 //! resume checks them), on any network.
 //!
-//! `cargo run --release --example custom_update`
+//! `cargo run --release -p critic --example custom_update`
 
 use std::sync::atomic::AtomicBool;
 

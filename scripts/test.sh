@@ -48,8 +48,10 @@ cargo test --release -p critic-envs --no-default-features --test gymnasium_disab
 cargo build --release --workspace --benches --features "$features"
 # The library's examples, each a complete program that trains briefly (the test build's
 # features, so nothing is built again but the examples).
+# (`cargo test --workspace` built them; this only makes sure, with the same features.)
+cargo build --release --workspace --examples --features "$features"
 for example in custom_env custom_network custom_update; do
-  cargo run --release --features "$features" --example "$example"
+  "${CARGO_TARGET_DIR:-target}/release/examples/$example"
 done
 # A crate of its own, outside the workspace, takes critic with its default features.
 bash scripts/dependent-test.sh
