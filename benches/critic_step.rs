@@ -44,7 +44,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
-    critic::alloc::keep_large_allocations_in_heap();
+    critic::flex::alloc::keep_large_allocations_in_heap();
     println!("| critic step | batch | alone (us) | two threads at once (us) |");
     println!("|---|---:|---:|---:|");
     for batch in [64] {

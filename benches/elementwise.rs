@@ -44,7 +44,7 @@ fn bench(c: &mut Criterion) {
         })
     });
     group.bench_function("critic::nn::tanh", |b| {
-        b.iter(|| critic::nn::fast_tanh(x.clone()).into_data())
+        b.iter(|| critic::flex::tanh::tanh(x.clone()).into_data())
     });
     group.finish();
 }

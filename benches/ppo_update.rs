@@ -45,7 +45,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() {
-    critic::alloc::keep_large_allocations_in_heap();
+    critic::flex::alloc::keep_large_allocations_in_heap();
     let runs = 5;
     let alone = |actor| median((0..runs).map(|_| time(actor)).collect());
     let (actor, critic) = (alone(true), alone(false));

@@ -314,7 +314,7 @@ mod fma_peak {
 }
 
 fn bench(c: &mut Criterion) {
-    critic::alloc::keep_large_allocations_in_heap();
+    critic::flex::alloc::keep_large_allocations_in_heap();
     rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build_global()

@@ -29,7 +29,7 @@ fn setup() -> (Agent, Batch) {
 
 fn bench(c: &mut Criterion) {
     // As the `critic` binary runs: heap-kept allocations, kernels on one thread.
-    critic::alloc::keep_large_allocations_in_heap();
+    critic::flex::alloc::keep_large_allocations_in_heap();
     // The trainer runs in a pool of `cpu_threads`; criterion is not Send, so set the global one.
     rayon::ThreadPoolBuilder::new()
         .num_threads(1)

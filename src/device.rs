@@ -256,7 +256,7 @@ impl DeviceSpec {
     }
 
     /// Whether tensors of this device compute on flex, where critic's own tanh is faster than
-    /// Burn's (see [`crate::nn::fast_tanh`]).
+    /// Burn's (see [`crate::flex::tanh::tanh`]).
     pub fn is_flex(device: &Device) -> bool {
         *device == Device::flex()
     }

@@ -50,32 +50,25 @@ struct ReadmeDoctests;
 struct LibraryDocDoctests;
 
 pub mod algo;
-#[doc(hidden)]
-pub mod alloc;
-pub mod buffer;
-pub mod checkpoint;
-pub mod checksums;
 pub mod config;
-mod crc32c;
 pub mod device;
 pub mod error;
 pub mod eval;
 #[doc(hidden)]
 pub mod fault;
-pub mod logger;
+#[doc(hidden)]
+pub mod flex;
 pub mod memory;
 pub mod nn;
 #[cfg(feature = "plots")]
 pub mod plot;
 pub mod policy;
-pub mod presets;
 #[cfg(feature = "plots")]
 pub mod results;
-pub mod reward_norm;
 pub mod run;
 pub mod sweep;
 pub mod tensor;
-pub mod trainer;
+pub mod train;
 
 pub use burn;
 pub use critic_envs as envs;
@@ -86,4 +79,4 @@ pub use error::TrainError;
 pub use nn::{NetworkShape, PolicyNetwork, ValueNetwork};
 pub use policy::{ActMode, Policy};
 pub use run::{RunSummary, resume, resume_with, run, run_with};
-pub use trainer::{IterationStats, RestoreReport, Trainer, TrainerBuilder};
+pub use train::{IterationStats, RestoreReport, Trainer, TrainerBuilder};

@@ -125,7 +125,7 @@ impl Figure {
 
     /// Writes `DIR/NAME.svg` and `DIR/NAME.png`.
     pub fn write(&self, dir: &Path, name: &str) -> Result<(), TrainError> {
-        crate::checkpoint::write_durably(
+        crate::run::checkpoint::write_durably(
             &dir.join(format!("{name}.svg")),
             self.to_svg()?.as_bytes(),
         )?;

@@ -7,11 +7,11 @@ use critic_envs::{Action, Env, ObsNormalizer, Space};
 use rand::Rng;
 use rand::SeedableRng;
 
-use crate::checkpoint::{self, ACTOR_FILE, CONFIG_FILE, CRITIC_FILE, NORMALIZER_FILE, Spaces};
 use crate::config::TrainConfig;
 use crate::error::TrainError;
 use crate::eval::{EvalSettings, EvalStats, evaluate};
 use crate::nn::{Actor, Critic, NetworkShape, PolicyNetwork, ValueNetwork};
+use crate::run::checkpoint::{self, ACTOR_FILE, CONFIG_FILE, CRITIC_FILE, NORMALIZER_FILE, Spaces};
 use crate::tensor::rows_to_tensor;
 
 /// How [`Policy::act`] chooses an action.
@@ -70,7 +70,7 @@ impl<P: PolicyNetwork, V: ValueNetwork> Policy<P, V> {
         make: impl FnOnce(&TrainConfig, &NetworkShape) -> (P, V),
     ) -> Result<Self, TrainError> {
         let dir = &checkpoint::resolve(dir)?;
-        crate::checksums::verify(dir)?;
+        crate::run::checksums::verify(dir)?;
         let config = TrainConfig::load_complete(&dir.join(CONFIG_FILE))?;
         let spaces = checkpoint::load_spaces(dir)?;
         let obs_dim = spaces.observation.flat_dim();

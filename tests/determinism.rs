@@ -3,7 +3,7 @@
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 
-use critic::logger::{COLUMNS, TIMING_COLUMNS};
+use critic::run::progress::{COLUMNS, TIMING_COLUMNS};
 use critic::{TrainConfig, run};
 
 fn csv_without_timings(path: &Path) -> Vec<Vec<String>> {

@@ -32,7 +32,7 @@ fn config(algo: &str, env: &str) -> TrainConfig {
 
 /// The latest checkpoint's files by name, `config.toml` with the speed keys at their defaults.
 fn checkpoint_files(run: &Path) -> Vec<(String, Vec<u8>)> {
-    let dir = critic::checkpoint::latest(run)
+    let dir = critic::run::checkpoint::latest(run)
         .unwrap()
         .expect("a checkpoint");
     let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(&dir)
@@ -41,7 +41,7 @@ fn checkpoint_files(run: &Path) -> Vec<(String, Vec<u8>)> {
             let e = e.unwrap();
             let name: String = e.file_name().to_string_lossy().into();
             let mut bytes = std::fs::read(e.path()).unwrap();
-            if name == critic::checkpoint::CONFIG_FILE {
+            if name == critic::run::checkpoint::CONFIG_FILE {
                 let mut c = TrainConfig::load(&e.path()).unwrap();
                 let d = TrainConfig::default();
                 (c.env_threads, c.overlap) = (d.env_threads, d.overlap);
@@ -50,7 +50,7 @@ fn checkpoint_files(run: &Path) -> Vec<(String, Vec<u8>)> {
             (name, bytes)
         })
         // The checksums cover config.toml, whose speed keys differ (compared above).
-        .filter(|(name, _)| name != critic::checksums::CHECKSUMS_FILE)
+        .filter(|(name, _)| name != critic::run::checksums::CHECKSUMS_FILE)
         .collect();
     files.sort();
     files
@@ -73,7 +73,7 @@ fn runs_are_the_same_for_any_env_threads_with_or_without_overlap() {
                 .path()
                 .join(format!("{algo}-{env}-{env_threads}-{overlap}"));
             critic::run(&c, &out, &AtomicBool::new(false), |_, _| {}).unwrap();
-            let rows = critic::logger::comparable_rows(&out.join("progress.csv")).unwrap();
+            let rows = critic::run::progress::comparable_rows(&out.join("progress.csv")).unwrap();
             runs.push(((env_threads, overlap), rows, checkpoint_files(&out)));
         }
         let (_, rows, files) = &runs[0];
@@ -142,13 +142,13 @@ fn a_rollout_collected_ahead_is_put_back_before_a_checkpoint() {
     assert!(!ahead.collected_ahead());
     ahead.save_checkpoint(&dir.path().join("paused")).unwrap();
     for file in [
-        critic::checkpoint::ACTOR_FILE,
-        critic::checkpoint::CRITIC_FILE,
-        critic::checkpoint::ACTOR_ADAM_FILE,
-        critic::checkpoint::CRITIC_ADAM_FILE,
-        critic::checkpoint::TRAINER_FILE,
-        critic::checkpoint::ENVS_FILE,
-        critic::checkpoint::NORMALIZER_FILE,
+        critic::run::checkpoint::ACTOR_FILE,
+        critic::run::checkpoint::CRITIC_FILE,
+        critic::run::checkpoint::ACTOR_ADAM_FILE,
+        critic::run::checkpoint::CRITIC_ADAM_FILE,
+        critic::run::checkpoint::TRAINER_FILE,
+        critic::run::checkpoint::ENVS_FILE,
+        critic::run::checkpoint::NORMALIZER_FILE,
     ] {
         let read = |d: &str| std::fs::read(dir.path().join(d).join(file)).unwrap();
         assert!(read("plain") == read("ahead"), "{file} differs");
@@ -291,10 +291,10 @@ fn a_resume_may_change_the_speed_keys_and_continues_the_same_run() {
     assert!(summary.stopped_early && summary.iterations == 4);
     (c.env_threads, c.overlap) = (3, true);
     critic::resume(&c, &parts, &AtomicBool::new(false), |_, _| {}).unwrap();
-    let saved = TrainConfig::load(&parts.join(critic::checkpoint::CONFIG_FILE)).unwrap();
+    let saved = TrainConfig::load(&parts.join(critic::run::checkpoint::CONFIG_FILE)).unwrap();
     assert_eq!((saved.env_threads, saved.overlap), (3, true));
 
-    let rows = |d: &Path| critic::logger::comparable_rows(&d.join("progress.csv")).unwrap();
+    let rows = |d: &Path| critic::run::progress::comparable_rows(&d.join("progress.csv")).unwrap();
     assert_eq!(rows(&whole), rows(&parts));
     assert_eq!(checkpoint_files(&whole), checkpoint_files(&parts));
 }
@@ -339,15 +339,16 @@ fn runs_with_every_knob_on_are_the_same_with_or_without_overlap_and_resume_exact
             }
         }
         let saved = std::fs::read_to_string(
-            critic::checkpoint::latest(&parts)
+            critic::run::checkpoint::latest(&parts)
                 .unwrap()
                 .unwrap()
-                .join(critic::checkpoint::TRAINER_FILE),
+                .join(critic::run::checkpoint::TRAINER_FILE),
         )
         .unwrap();
         assert!(saved.contains("reward_normalizer"), "{saved}");
         runs.push(parts);
-        let rows = |d: &Path| critic::logger::comparable_rows(&d.join("progress.csv")).unwrap();
+        let rows =
+            |d: &Path| critic::run::progress::comparable_rows(&d.join("progress.csv")).unwrap();
         for other in &runs[1..] {
             assert_eq!(rows(&runs[0]), rows(other), "{algo} {env}: {other:?}");
             assert_eq!(checkpoint_files(&runs[0]), checkpoint_files(other));

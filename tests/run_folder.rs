@@ -4,7 +4,7 @@
 use std::sync::atomic::AtomicBool;
 
 use critic::envs::{Action, Env};
-use critic::logger::COLUMNS;
+use critic::run::progress::COLUMNS;
 use critic::{ActMode, Policy, TrainConfig, run};
 use rand::SeedableRng;
 
@@ -66,7 +66,7 @@ fn a_run_folder_holds_everything_and_loads_back_into_the_trained_policy() {
     let status = critic::run::read_status(&out).unwrap();
     assert_eq!(status.state, critic::run::RunState::Finished);
     assert_eq!(status.checkpoint_iteration, 3);
-    let checkpoint = critic::checkpoint::latest(&out).unwrap().unwrap();
+    let checkpoint = critic::run::checkpoint::latest(&out).unwrap().unwrap();
     assert_eq!(checkpoint, out.join("checkpoints/00000003"));
     for f in [
         "config.toml",
@@ -201,7 +201,7 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
     )
     .unwrap();
     let device = critic::device::DeviceSpec::Flex.device().unwrap();
-    let checkpoint = critic::checkpoint::latest(&out).unwrap().unwrap();
+    let checkpoint = critic::run::checkpoint::latest(&out).unwrap().unwrap();
 
     let actor = checkpoint.join("actor.bpk");
     let bytes = std::fs::read(&actor).unwrap();
@@ -223,7 +223,7 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
 
     // The checksums named the file each time; without them (a checkpoint of an older critic)
     // the loaders themselves still do.
-    std::fs::remove_file(checkpoint.join(critic::checksums::CHECKSUMS_FILE)).unwrap();
+    std::fs::remove_file(checkpoint.join(critic::run::checksums::CHECKSUMS_FILE)).unwrap();
     broken_actors_are_named();
 
     // Another architecture: the actor of a run with other hidden layers.
@@ -231,7 +231,7 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
     let mut wide = short("vpg", "CartPole-v1");
     wide.actor.hidden = vec![8];
     run(&wide, &other, &AtomicBool::new(false), |_, _| {}).unwrap();
-    let other_actor = critic::checkpoint::latest(&other)
+    let other_actor = critic::run::checkpoint::latest(&other)
         .unwrap()
         .unwrap()
         .join("actor.bpk");

@@ -122,7 +122,7 @@ fn resolve(cli: &Cli) -> Result<TrainConfig> {
     let mut config = match (&cli.config, &cli.resume) {
         (Some(path), _) => TrainConfig::load(path)?,
         (None, Some(dir)) => {
-            let path = dir.join(critic::checkpoint::CONFIG_FILE);
+            let path = dir.join(critic::run::checkpoint::CONFIG_FILE);
             if !path.is_file() {
                 bail!(
                     "{} is not a run folder (it has no config.toml); --resume takes a folder a run was trained into",
@@ -236,7 +236,7 @@ fn stop_within_grace_once_asked(run_dir: PathBuf) {
                 STOP_GRACE.as_secs()
             ));
             if let Ok(json) = serde_json::to_string_pretty(&status) {
-                let _ = critic::checkpoint::write_durably(
+                let _ = critic::run::checkpoint::write_durably(
                     &run_dir.join(critic::run::STATUS_FILE),
                     json.as_bytes(),
                 );
@@ -275,7 +275,7 @@ fn watch_for_the_sweeps_end() {
 /// The `critic` command with this process's arguments (`std::env::args`): trains, resumes,
 /// evaluates, or runs a subcommand (`sweep`, `sweep-task`, `plot`, `bench`, `bench-memory`).
 pub fn main() -> Result<()> {
-    critic::alloc::keep_large_allocations_in_heap();
+    critic::flex::alloc::keep_large_allocations_in_heap();
     match std::env::args().nth(1).as_deref() {
         Some("bench") => return commands::bench::main(std::env::args().skip(2)),
         Some("bench-memory") => return commands::bench_memory::main(std::env::args().skip(2)),
@@ -468,9 +468,9 @@ fn evaluate_run(dir: &std::path::Path, cli: &Cli) -> Result<()> {
     if let Some(path) = &cli.record {
         critic::envs::video::check_gif_path(path)?;
     }
-    let checkpoint = critic::checkpoint::resolve(dir)?;
-    critic::checksums::verify(&checkpoint)?;
-    let config = TrainConfig::load_complete(&checkpoint.join(critic::checkpoint::CONFIG_FILE))
+    let checkpoint = critic::run::checkpoint::resolve(dir)?;
+    critic::run::checksums::verify(&checkpoint)?;
+    let config = TrainConfig::load_complete(&checkpoint.join(critic::run::checkpoint::CONFIG_FILE))
         .with_context(|| format!("{} does not look like a run folder", dir.display()))?;
     let env_name = cli.env.clone().unwrap_or(config.env.clone());
     start_python_if_needed(&env_name, cli.python_venv.as_deref())?;

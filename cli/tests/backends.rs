@@ -18,7 +18,7 @@ use critic::device::DeviceSpec;
 
 /// The rows of `progress.csv` without the timing columns.
 fn rows(run: &Path) -> Vec<String> {
-    critic::logger::comparable_rows(&run.join("progress.csv")).unwrap()
+    critic::run::progress::comparable_rows(&run.join("progress.csv")).unwrap()
 }
 
 #[test]

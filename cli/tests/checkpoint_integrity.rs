@@ -7,7 +7,7 @@ use std::process::{Command, Output};
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use critic::TrainConfig;
-use critic::checkpoint::{
+use critic::run::checkpoint::{
     ACTOR_ADAM_FILE, ACTOR_FILE, CRITIC_ADAM_FILE, CRITIC_FILE, TRAINER_FILE,
 };
 
@@ -45,7 +45,7 @@ fn stopped_run(dir: &Path, name: &str, iterations: u64, stop_at: u64) -> PathBuf
 }
 
 fn latest(run: &Path) -> PathBuf {
-    critic::checkpoint::latest(run).unwrap().unwrap()
+    critic::run::checkpoint::latest(run).unwrap().unwrap()
 }
 
 /// Writes 16 bytes of garbage into the middle of `path`.
@@ -107,7 +107,7 @@ fn counters_that_disagree_with_the_checkpoint_are_refused() {
     );
     // Without checksums (a checkpoint of an older critic), the counters must still agree with
     // the folder's name and with each other.
-    std::fs::remove_file(ckpt.join(critic::checksums::CHECKSUMS_FILE)).unwrap();
+    std::fs::remove_file(ckpt.join(critic::run::checksums::CHECKSUMS_FILE)).unwrap();
     let out = critic_cli(&["--resume", run.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
@@ -144,8 +144,8 @@ fn a_lost_latest_pointer_resumes_from_the_newest_complete_checkpoint_and_keeps_i
     );
     assert_eq!(latest(&run), run.join("checkpoints/00000005"));
     assert_eq!(
-        critic::logger::comparable_rows(&run.join("progress.csv")).unwrap(),
-        critic::logger::comparable_rows(&whole.join("progress.csv")).unwrap()
+        critic::run::progress::comparable_rows(&run.join("progress.csv")).unwrap(),
+        critic::run::progress::comparable_rows(&whole.join("progress.csv")).unwrap()
     );
     for file in [
         ACTOR_FILE,

@@ -98,7 +98,7 @@ fn an_emptied_checkpoint_config_is_named_not_read_as_defaults() {
         "{err}"
     );
     // Without checksums (an older critic's checkpoint) the missing keys say it.
-    std::fs::remove_file(ckpt.join(critic::checksums::CHECKSUMS_FILE)).unwrap();
+    std::fs::remove_file(ckpt.join(critic::run::checksums::CHECKSUMS_FILE)).unwrap();
     let out = critic_in(dir.path(), &["--evaluate", "run", "--episodes", "1"]);
     let (_, err) = text(&out);
     assert!(

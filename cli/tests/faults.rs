@@ -223,7 +223,7 @@ fn evaluate_checks_the_env_against_the_policy() {
     assert!(out.status.success(), "{}", stderr(&out));
 
     // A config.toml edited to name an env with other spaces: an error, not a panic.
-    let checkpoint = critic::checkpoint::latest(&run).unwrap().unwrap();
+    let checkpoint = critic::run::checkpoint::latest(&run).unwrap().unwrap();
     let path = checkpoint.join("config.toml");
     let text = std::fs::read_to_string(&path).unwrap();
     std::fs::write(&path, text.replace("CartPole-v1", "Acrobot-v1")).unwrap();
@@ -233,7 +233,7 @@ fn evaluate_checks_the_env_against_the_policy() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("config.toml is corrupt"), "{err}");
     // ... and without them (a checkpoint of an older critic) the spaces do.
-    std::fs::remove_file(checkpoint.join(critic::checksums::CHECKSUMS_FILE)).unwrap();
+    std::fs::remove_file(checkpoint.join(critic::run::checksums::CHECKSUMS_FILE)).unwrap();
     let out = critic_cli(&["--evaluate", r, "--episodes", "1"]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
@@ -336,7 +336,7 @@ fn a_full_disk_or_a_read_only_folder_fails_cleanly_and_a_copy_resumes() {
     assert_eq!(summary.iterations, 30);
     let whole = dir.path().join("whole");
     critic::run(&config, &whole, &AtomicBool::new(false), |_, _| {}).unwrap();
-    let strip = |p: &Path| critic::logger::comparable_rows(&p.join("progress.csv")).unwrap();
+    let strip = |p: &Path| critic::run::progress::comparable_rows(&p.join("progress.csv")).unwrap();
     assert_eq!(strip(&copy), strip(&whole));
 
     let ro = dir.path().join("ro");
@@ -424,8 +424,8 @@ mod gymnasium {
                     "{err}"
                 );
             }
-            let latest = critic::checkpoint::latest(&run).unwrap().unwrap();
-            assert_eq!(critic::checkpoint::iteration_of(&latest), Some(9));
+            let latest = critic::run::checkpoint::latest(&run).unwrap().unwrap();
+            assert_eq!(critic::run::checkpoint::iteration_of(&latest), Some(9));
             let policy =
                 critic::Policy::load(&run, &critic::device::DeviceSpec::Flex.device().unwrap())
                     .unwrap();

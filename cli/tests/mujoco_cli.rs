@@ -43,8 +43,8 @@ fn short_run(env: &str, announces: &str) {
     let rows: Vec<&str> = csv.lines().collect();
     assert_eq!(rows.len(), 3, "{csv}");
     assert!(rows[2].starts_with("2,4096,"), "{}", rows[2]);
-    let checkpoint = critic::checkpoint::latest(&out).unwrap().unwrap();
-    let spaces = critic::checkpoint::load_spaces(&checkpoint).unwrap();
+    let checkpoint = critic::run::checkpoint::latest(&out).unwrap().unwrap();
+    let spaces = critic::run::checkpoint::load_spaces(&checkpoint).unwrap();
     assert_eq!(
         (spaces.observation.flat_dim(), spaces.action.flat_dim()),
         (11, 3)
@@ -183,10 +183,11 @@ fn killed_run_resumes_exactly(env: &str) {
     assert!(out.status.success(), "{stderr}");
     assert!(!stderr.contains("fresh episodes"), "{stderr}");
 
-    let rows =
-        |run: &std::path::Path| critic::logger::comparable_rows(&run.join("progress.csv")).unwrap();
+    let rows = |run: &std::path::Path| {
+        critic::run::progress::comparable_rows(&run.join("progress.csv")).unwrap()
+    };
     assert_eq!(rows(&whole), rows(&parts));
-    let latest = |run: &std::path::Path| critic::checkpoint::latest(run).unwrap().unwrap();
+    let latest = |run: &std::path::Path| critic::run::checkpoint::latest(run).unwrap().unwrap();
     for file in [
         "actor.bpk",
         "critic.bpk",
@@ -298,7 +299,7 @@ fn a_run_from_before_the_native_envs_resumes_on_gymnasium() {
     // What an older critic wrote: `Hopper`, meaning Gymnasium's, and no checksums.
     for file in walk(&old)
         .into_iter()
-        .filter(|p| p.ends_with(critic::checksums::CHECKSUMS_FILE))
+        .filter(|p| p.ends_with(critic::run::checksums::CHECKSUMS_FILE))
     {
         std::fs::remove_file(file).unwrap();
     }
@@ -320,8 +321,9 @@ fn a_run_from_before_the_native_envs_resumes_on_gymnasium() {
         stderr.contains("resumes on the same Gymnasium env"),
         "{stderr}"
     );
-    let rows =
-        |run: &std::path::Path| critic::logger::comparable_rows(&run.join("progress.csv")).unwrap();
+    let rows = |run: &std::path::Path| {
+        critic::run::progress::comparable_rows(&run.join("progress.csv")).unwrap()
+    };
     assert_eq!(rows(&whole), rows(&old));
     let config = std::fs::read_to_string(old.join("config.toml")).unwrap();
     assert!(config.contains("env = \"gym:Hopper\""), "{config}");

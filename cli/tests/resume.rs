@@ -23,12 +23,12 @@ fn config(env: &str, iterations: u64, checkpoint_iters: u64) -> TrainConfig {
 
 /// The rows of `progress.csv` without the timing columns.
 fn rows(run: &Path) -> Vec<String> {
-    critic::logger::comparable_rows(&run.join("progress.csv")).unwrap()
+    critic::run::progress::comparable_rows(&run.join("progress.csv")).unwrap()
 }
 
 /// The files of the latest checkpoint, by name.
 fn checkpoint_files(run: &Path) -> Vec<(String, Vec<u8>)> {
-    let dir = critic::checkpoint::latest(run)
+    let dir = critic::run::checkpoint::latest(run)
         .unwrap()
         .expect("a checkpoint");
     let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(&dir)
@@ -277,9 +277,9 @@ fn stops_with_a_checkpoint_at(signals: &[i32], as_sweep_run: bool) {
     assert!(stdout.contains("--resume"), "{stdout}");
     let status = critic::run::read_status(&run).unwrap();
     assert_eq!(status.state, critic::run::RunState::Stopped);
-    let latest = critic::checkpoint::latest(&run).unwrap().unwrap();
+    let latest = critic::run::checkpoint::latest(&run).unwrap().unwrap();
     assert_eq!(
-        critic::checkpoint::iteration_of(&latest),
+        critic::run::checkpoint::iteration_of(&latest),
         Some(rows(&run).len() as u64 - 1),
         "the checkpoint is not at the last logged row"
     );
@@ -390,7 +390,7 @@ fn resume_refuses_what_it_cannot_do_with_clear_errors() {
     drop(held);
 
     // A damaged checkpoint: the error names the file, and the run is left as it was.
-    let latest = critic::checkpoint::latest(&run).unwrap().unwrap();
+    let latest = critic::run::checkpoint::latest(&run).unwrap().unwrap();
     for file in ["actor_adam.bpk", "trainer.json", "envs.json", "critic.bpk"] {
         let path = latest.join(file);
         let good = std::fs::read(&path).unwrap();
@@ -478,7 +478,12 @@ fn a_stop_during_a_long_evaluation_is_honoured_within_the_grace() {
         .spawn()
         .unwrap();
     // The first iteration is logged and checkpointed; the second evaluates for a long time.
-    while rows_logged(&run) < 1 || critic::checkpoint::latest(&run).ok().flatten().is_none() {
+    while rows_logged(&run) < 1
+        || critic::run::checkpoint::latest(&run)
+            .ok()
+            .flatten()
+            .is_none()
+    {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     std::thread::sleep(std::time::Duration::from_millis(500));
@@ -493,8 +498,8 @@ fn a_stop_during_a_long_evaluation_is_honoured_within_the_grace() {
     let status = critic::run::read_status(&run).unwrap();
     assert_eq!(status.state, critic::run::RunState::Stopped);
     assert_eq!(status.checkpoint_iteration, 1);
-    let latest = critic::checkpoint::latest(&run).unwrap().unwrap();
-    assert_eq!(critic::checkpoint::iteration_of(&latest), Some(1));
+    let latest = critic::run::checkpoint::latest(&run).unwrap().unwrap();
+    assert_eq!(critic::run::checkpoint::iteration_of(&latest), Some(1));
 }
 
 fn rows_logged(run: &Path) -> usize {

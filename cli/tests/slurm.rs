@@ -78,14 +78,14 @@ fn runs(dir: &Path) -> Vec<PathBuf> {
 /// Asserts that two run folders hold the same run: rows (timing columns aside) and the files
 /// of their latest checkpoints.
 fn assert_same_run(a: &Path, b: &Path) {
-    let rows = |d: &Path| critic::logger::comparable_rows(&d.join("progress.csv")).unwrap();
+    let rows = |d: &Path| critic::run::progress::comparable_rows(&d.join("progress.csv")).unwrap();
     assert_eq!(
         rows(a),
         rows(b),
         "{a:?} and {b:?}: progress.csv rows differ"
     );
     let files = |d: &Path| {
-        let ckpt = critic::checkpoint::latest(d)
+        let ckpt = critic::run::checkpoint::latest(d)
             .unwrap()
             .expect("a checkpoint");
         let mut f: Vec<(String, Vec<u8>)> = std::fs::read_dir(&ckpt)

@@ -7,7 +7,7 @@ use std::process::Command;
 use std::sync::atomic::AtomicBool;
 
 use critic::TrainConfig;
-use critic::logger::COLUMNS;
+use critic::run::progress::COLUMNS;
 use critic::run::tensorboard::{find_event_file, read_events, tag_of};
 
 fn config() -> TrainConfig {

@@ -72,7 +72,7 @@ impl<P: PolicyNetwork, V: ValueNetwork> Agent<P, V> {
         adam_epsilon: f64,
         max_grad_norm: f64,
     ) -> Self {
-        let adam = || super::adam::adam(adam_epsilon);
+        let adam = || crate::flex::adam::adam(adam_epsilon);
         Self {
             actor,
             critic,
@@ -251,7 +251,7 @@ impl<P: PolicyNetwork> ActorLearner<'_, P> {
     }
 
     /// [`ActorLearner::step`] with the gradients taken out of the graph already (as
-    /// [`crate::nn::clipped_surrogate_and_grads`] and [`crate::nn::vanilla_pg_and_grads`] give
+    /// [`crate::flex::policy_grad::clipped_surrogate_and_grads`] and [`crate::flex::policy_grad::vanilla_pg_and_grads`] give
     /// them).
     pub fn step_params(
         &mut self,
@@ -318,8 +318,9 @@ impl<V: ValueNetwork> CriticLearner<'_, V> {
         returns: Tensor<1>,
         during: impl Fn() -> String,
     ) -> Result<(f64, f64), NonFinite> {
-        let fused = (self.critic.as_builtin())
-            .and_then(|critic| crate::nn::value_loss_and_grads(critic, &obs, &returns));
+        let fused = (self.critic.as_builtin()).and_then(|critic| {
+            crate::flex::value_grad::value_loss_and_grads(critic, &obs, &returns)
+        });
         let (loss, params) = match fused {
             Some(computed) => computed,
             None => {

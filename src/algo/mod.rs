@@ -1,5 +1,5 @@
 //! The update step of each algorithm. Everything else (rollout, GAE, normalisation, logging)
-//! is shared and lives in [`crate::trainer`].
+//! is shared and lives in [`crate::train`].
 //!
 //! Both algorithms work on one [`Batch`] of transitions and on an [`Agent`] (actor, critic and
 //! their Adam optimizers), and return [`UpdateStats`].
@@ -10,13 +10,13 @@
 //! policy's steps do not depend on the critic's; the trainer can therefore run the critic's
 //! steps on another thread while it collects the next rollout (`overlap`).
 
-mod adam;
 mod agent;
 mod clip;
 mod ppo;
 mod vpg;
 
-pub use adam::{FusedAdam, adam};
+#[doc(hidden)]
+pub use crate::flex::adam::{FusedAdam, adam};
 pub use agent::{
     ADVANTAGE_EPSILON, ActorLearner, Agent, Batch, CriticLearner, NonFinite, normalize_advantages,
 };

@@ -8,9 +8,8 @@ use super::{
     ActorLearner, ActorStats, Batch, CriticLearner, CriticStats, NonFinite, PolicyUpdate,
     UpdatePlan, ratio_stats,
 };
-use crate::nn::{
-    PolicyNetwork, PolicyOutput, SurrogateGrads, ValueNetwork, clipped_surrogate_and_grads,
-};
+use crate::flex::policy_grad::{SurrogateGrads, clipped_surrogate_and_grads};
+use crate::nn::{PolicyNetwork, PolicyOutput, ValueNetwork};
 use crate::tensor::to_f32s;
 use burn::optim::GradientsParams;
 

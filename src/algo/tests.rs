@@ -333,8 +333,8 @@ fn a_full_batch_ppo_epoch_takes_one_actor_and_one_critic_step() {
 fn own_steps_of_an_update(algo: &impl PolicyUpdate) -> (usize, usize) {
     let count = || {
         (
-            crate::nn::policy_grad::OWN_STEPS.with(|c| c.get()),
-            crate::nn::value_grad::OWN_STEPS.with(|c| c.get()),
+            crate::flex::policy_grad::OWN_STEPS.with(|c| c.get()),
+            crate::flex::value_grad::OWN_STEPS.with(|c| c.get()),
         )
     };
     let (actor_before, critic_before) = count();
@@ -349,7 +349,7 @@ fn own_steps_of_an_update(algo: &impl PolicyUpdate) -> (usize, usize) {
 }
 
 /// On flex, every one of PPO's minibatch steps of a Gaussian policy takes the own gradients
-/// (`nn::clipped_surrogate_and_grads`, `nn::value_loss_and_grads`), on the minibatches as the
+/// (`flex::policy_grad::clipped_surrogate_and_grads`, `flex::value_grad::value_loss_and_grads`), on the minibatches as the
 /// update makes them; the results are the autodiff path's bits, so only this shows it.
 #[test]
 fn ppo_minibatch_steps_take_the_own_gradients_on_flex() {
@@ -367,7 +367,7 @@ fn ppo_minibatch_steps_take_the_own_gradients_on_flex() {
 }
 
 /// On flex, VPG's policy step of a Gaussian policy takes the own gradient
-/// (`nn::vanilla_pg_and_grads`) and each of its value steps `nn::value_loss_and_grads`.
+/// (`flex::policy_grad::vanilla_pg_and_grads`) and each of its value steps `flex::value_grad::value_loss_and_grads`.
 #[test]
 fn vpg_steps_take_the_own_gradients_on_flex() {
     let vpg = Vpg { value_steps: 4 };

@@ -8,7 +8,8 @@ use super::{
     ActorLearner, ActorStats, Batch, CriticLearner, CriticStats, NonFinite, PolicyUpdate,
     UpdatePlan, ratio_stats,
 };
-use crate::nn::{PolicyGrads, PolicyNetwork, ValueNetwork, gaussian_entropy, vanilla_pg_and_grads};
+use crate::flex::policy_grad::{PolicyGrads, vanilla_pg_and_grads};
+use crate::nn::{PolicyNetwork, ValueNetwork, gaussian_entropy};
 use crate::tensor::to_f32s;
 
 /// Vanilla policy gradient with `value_steps` full-batch critic steps per iteration

@@ -64,6 +64,6 @@ impl Mlp {
     pub fn forward(&self, x: Tensor<2>) -> Tensor<2> {
         self.layers
             .iter()
-            .fold(x, |h, layer| super::dense::linear_tanh(layer, h))
+            .fold(x, |h, layer| crate::flex::dense::linear_tanh(layer, h))
     }
 }

@@ -8,19 +8,12 @@
 //! networks on every backend.
 
 mod actor;
-pub(crate) mod backprop;
 mod critic;
-mod dense;
-mod distribution;
-pub(crate) mod flex;
-mod gemm;
+pub(crate) mod distribution;
 mod graph;
 mod init;
 mod mlp;
 mod network;
-pub(crate) mod policy_grad;
-mod tanh;
-pub(crate) mod value_grad;
 
 pub use actor::{Actor, ActorConfig, PolicyOutput};
 pub use critic::{Critic, CriticConfig};
@@ -32,11 +25,3 @@ pub use init::orthogonal;
 pub(crate) use init::{ACTOR_PARAM_IDS, CRITIC_PARAM_IDS, with_sequential_ids};
 pub use mlp::Mlp;
 pub use network::{NetworkShape, PolicyNetwork, ValueNetwork};
-#[doc(hidden)]
-pub use policy_grad::{
-    PolicyGrads, SurrogateGrads, clipped_surrogate_and_grads, vanilla_pg_and_grads,
-};
-#[doc(hidden)]
-pub use tanh::tanh as fast_tanh;
-#[doc(hidden)]
-pub use value_grad::value_loss_and_grads;

@@ -16,10 +16,10 @@ pub use aggregate::{Band, aggregate, first_at_or_after, mean_std, value_at};
 pub use figures::{figure_names, figures};
 pub use summary::summary_markdown;
 
-use crate::checkpoint::CONFIG_FILE;
 use crate::config::TrainConfig;
 use crate::error::TrainError;
 use crate::run::PROGRESS_FILE;
+use crate::run::checkpoint::CONFIG_FILE;
 use crate::sweep::{MANIFEST_FILE, Manifest};
 
 /// Config keys that do not make runs different settings: the seed and budget, and keys that
@@ -322,7 +322,7 @@ pub fn write_report(
         written.push(out.join(format!("{name}.svg")));
     }
     let summary = out.join("summary.md");
-    crate::checkpoint::write_durably(
+    crate::run::checkpoint::write_durably(
         &summary,
         summary_markdown(runs, &groups, step_counts).as_bytes(),
     )?;

@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::{CONFIG_FILE, write_durably};
 use crate::config::TrainConfig;
 use crate::error::TrainError;
+use crate::run::checkpoint::{CONFIG_FILE, write_durably};
 
 /// The lock file a training process holds (`flock`) for as long as it uses the folder.
 pub const LOCK_FILE: &str = ".lock";

@@ -8,7 +8,7 @@
 //!   feature, which the `critic` command has);
 //! - `status.json`: `running`, `stopped`, `failed` or `finished`, with the latest checkpoint;
 //! - `checkpoints/NNNNNNNN/` and `checkpoints/latest`: the latest complete checkpoint (see
-//!   [`crate::checkpoint`]), written every `checkpoint_every` env steps, at the end, and when
+//!   [`crate::run::checkpoint`]), written every `checkpoint_every` env steps, at the end, and when
 //!   the run is stopped;
 //! - `.lock`: held by the process that trains the run.
 //!
@@ -16,7 +16,11 @@
 //! exactly as the uninterrupted run would have gone on. A failure (a non-finite loss, an env
 //! error, a full disk) never replaces the last good checkpoint.
 
+pub mod checkpoint;
+pub mod checksums;
+mod crc32c;
 mod folder;
+pub mod progress;
 pub mod tensorboard;
 
 use std::path::Path;
@@ -29,13 +33,13 @@ pub use folder::{
 };
 
 use crate::algo::PolicyUpdate;
-use crate::checkpoint::{self, CONFIG_FILE, write_durably};
 use crate::config::{TrainConfig, first_difference, value_of};
 use crate::error::TrainError;
 use crate::eval::EvalStats;
-use crate::logger::{CsvLogger, numbers, read_column, row};
 use crate::nn::{PolicyNetwork, ValueNetwork};
-use crate::trainer::{IterationStats, Trainer, TrainerBuilder};
+use crate::run::progress::{CsvLogger, numbers, read_column, row};
+use crate::train::{IterationStats, Trainer, TrainerBuilder};
+use checkpoint::{CONFIG_FILE, write_durably};
 use tensorboard::EventWriter;
 
 /// The CSV of a run folder.
@@ -339,7 +343,7 @@ fn check_resume_config(
     saved: &TrainConfig,
     asked: &TrainConfig,
 ) -> Result<(), TrainError> {
-    if let Some(key) = first_difference(saved, asked, &crate::trainer::resume_may_change()) {
+    if let Some(key) = first_difference(saved, asked, &crate::train::resume_may_change()) {
         return Err(TrainError::Setup(format!(
             "cannot resume {}: `{key}` differs (the run has {}, this asks for {}); \
              config.toml is the run's identity, so start a new run (another --out) to change it",
@@ -464,7 +468,7 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Session<P
             self.last_eval = stats.eval.clone();
         }
         crate::fault::point("iteration-logged");
-        if crate::trainer::crossed(
+        if crate::train::crossed(
             stats.env_steps,
             config.batch_size() as u64,
             config.checkpoint_every,

@@ -58,9 +58,9 @@ pub fn tag_of(column: &str) -> Option<&'static str> {
     TAGS.iter().find(|(c, _)| *c == column).map(|(_, t)| *t)
 }
 
-// ---- CRC-32C (Castagnoli), as TFRecord uses it: `crate::crc32c`.
+// ---- CRC-32C (Castagnoli), as TFRecord uses it: `crate::run::crc32c`.
 
-pub use crate::crc32c::crc32c;
+pub use crate::run::crc32c::crc32c;
 
 /// TFRecord's masked CRC.
 pub fn masked_crc(bytes: &[u8]) -> u32 {
@@ -375,7 +375,7 @@ impl EventWriter {
             })
             .flat_map(|e| e.raw)
             .collect();
-        crate::checkpoint::write_durably(&path, &kept)?;
+        crate::run::checkpoint::write_durably(&path, &kept)?;
         let file = std::fs::OpenOptions::new()
             .append(true)
             .open(&path)
@@ -446,7 +446,7 @@ mod tests {
 
     #[test]
     fn every_column_but_env_steps_has_a_tag() {
-        for column in crate::logger::COLUMNS {
+        for column in crate::run::progress::COLUMNS {
             assert_eq!(tag_of(column).is_some(), column != "env_steps", "{column}");
         }
     }

@@ -16,7 +16,7 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use critic::TrainConfig;
 use critic::envs::{Action, EnvKind, Space, VecEnv};
-use critic::trainer::Trainer;
+use critic::train::Trainer;
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

@@ -10,7 +10,7 @@ use anyhow::{Context, Result, bail};
 use clap::Parser;
 use critic::TrainConfig;
 use critic::memory::{mib, peak_resident_bytes, resident_bytes};
-use critic::trainer::Trainer;
+use critic::train::Trainer;
 
 /// Measure the resident memory of VPG-50, VPG-100 and PPO training runs.
 #[derive(Parser, Debug)]

@@ -269,7 +269,7 @@ pub fn submit(
     std::fs::create_dir_all(&slurm_dir)
         .with_context(|| format!("cannot create {}", slurm_dir.display()))?;
     let path = slurm_dir.join(format!("sweep-{}.sbatch", manifest.slurm_jobs.len() + 1));
-    critic::checkpoint::write_durably(&path, script(dir, &exe, &todo, args, venv).as_bytes())?;
+    critic::run::checkpoint::write_durably(&path, script(dir, &exe, &todo, args, venv).as_bytes())?;
     let out = Command::new("sbatch")
         .arg("--parsable")
         .arg(&path)
@@ -299,7 +299,7 @@ pub fn submit(
         script: format!("slurm/{}", path.file_name().unwrap().to_string_lossy()),
     });
     let json = serde_json::to_string_pretty(&manifest).expect("manifest serialises");
-    critic::checkpoint::write_durably(&dir.join(MANIFEST_FILE), json.as_bytes())?;
+    critic::run::checkpoint::write_durably(&dir.join(MANIFEST_FILE), json.as_bytes())?;
     println!(
         "submitted job {job_id}: {} tasks ({}); rerun this command to see where they stand",
         todo.len(),

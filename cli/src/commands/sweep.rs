@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use critic::checkpoint::CONFIG_FILE;
+use critic::run::checkpoint::CONFIG_FILE;
 use critic::run::{RunState, read_status};
 use critic::sweep::{CONFIGS_DIR, Grid, LOGS_DIR, MANIFEST_FILE, Manifest, SetAxis, parse_seeds};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -96,7 +96,7 @@ struct Running {
 
 /// Env steps of the last row of a run's `progress.csv` (0 without one).
 fn logged_steps(run_dir: &Path) -> u64 {
-    critic::logger::read_column(&run_dir.join(critic::run::PROGRESS_FILE), "env_steps")
+    critic::run::progress::read_column(&run_dir.join(critic::run::PROGRESS_FILE), "env_steps")
         .ok()
         .and_then(|rows| rows.last().map(|p| p.0 as u64))
         .unwrap_or(0)
@@ -104,7 +104,7 @@ fn logged_steps(run_dir: &Path) -> u64 {
 
 /// The last evaluation return in a run's `progress.csv`.
 fn last_eval(run_dir: &Path) -> Option<f64> {
-    critic::logger::read_column(&run_dir.join(critic::run::PROGRESS_FILE), "eval_return")
+    critic::run::progress::read_column(&run_dir.join(critic::run::PROGRESS_FILE), "eval_return")
         .ok()?
         .last()
         .map(|p| p.1)
@@ -210,11 +210,11 @@ fn prepare(dir: &Path, grid: &Grid, manifest: &Manifest, configs: &[String]) -> 
             .with_context(|| format!("cannot create {}", dir.join(sub).display()))?;
     }
     for (run, config) in manifest.runs.iter().zip(configs) {
-        critic::checkpoint::write_durably(&dir.join(&run.config), config.as_bytes())?;
+        critic::run::checkpoint::write_durably(&dir.join(&run.config), config.as_bytes())?;
     }
     // The manifest last: a folder with a manifest has all its configs.
     let json = serde_json::to_string_pretty(manifest).expect("manifest serialises");
-    critic::checkpoint::write_durably(&dir.join(MANIFEST_FILE), json.as_bytes())?;
+    critic::run::checkpoint::write_durably(&dir.join(MANIFEST_FILE), json.as_bytes())?;
     Ok(())
 }
 

@@ -6,8 +6,8 @@
 //! PPO takes 320 actor steps per iteration on minibatches of 64, where registering each
 //! operation in Burn's graph costs more than the operations, and the graph's global lock slows
 //! the critic's steps on the other thread; VPG's one full-batch step runs beside the critic's
-//! value steps too. As [`super::value_loss_and_grads`] does for the critic, this computes what
-//! autodiff computes for [`super::gaussian_log_prob`], the loss over the log-densities (for
+//! value steps too. As [`super::value_grad::value_loss_and_grads`] does for the critic, this computes what
+//! autodiff computes for [`crate::nn::gaussian_log_prob`], the loss over the log-densities (for
 //! PPO the ratio, `clamp` (Burn's default, two masked fills), `min_pair` (a mask and
 //! `mask_where`) and the mean; for VPG the product and the mean) and the optional entropy
 //! bonus, forward and then backward in autodiff's order, and then the network's backward pass
@@ -24,10 +24,10 @@ use burn::backend::ops::FloatTensorOps;
 use burn::optim::GradientsParams;
 use burn::tensor::{DType, Scalar, Tensor};
 
-use super::Actor;
 use super::backprop;
-use super::distribution::HALF_LN_2PI;
-use super::flex::{primitive, tensor, values};
+use super::raw::{primitive, tensor, values};
+use crate::nn::Actor;
+use crate::nn::distribution::HALF_LN_2PI;
 
 #[cfg(test)]
 thread_local! {
@@ -309,9 +309,9 @@ fn value(t: &FlexTensor) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    use super::backprop::testing::{assert_layer_grads_identical, bits};
     use super::*;
     use crate::nn::ActorConfig;
-    use crate::nn::backprop::testing::{assert_layer_grads_identical, bits};
     use burn::tensor::{Device, TensorData};
     use critic_envs::{BoxSpace, Space};
     use rand::{RngExt, SeedableRng};
@@ -474,7 +474,7 @@ mod tests {
     #[cfg(feature = "ndarray")]
     #[test]
     fn other_backends_take_autodiff() {
-        let device = crate::nn::backprop::testing::ndarray_autodiff();
+        let device = super::backprop::testing::ndarray_autodiff();
         let space = Space::Box(BoxSpace::uniform(-1.0, 1.0, 2));
         let actor =
             ActorConfig::default().init(3, &space, &mut ChaCha8Rng::seed_from_u64(1), &device);

@@ -38,28 +38,28 @@ pub struct Checksums {
 fn sum_of(bytes: &[u8]) -> FileSum {
     FileSum {
         bytes: bytes.len() as u64,
-        crc32c: format!("{:08x}", crate::crc32c::crc32c(bytes)),
+        crc32c: format!("{:08x}", crate::run::crc32c::crc32c(bytes)),
     }
 }
 
 fn read(path: &Path) -> Result<Vec<u8>, TrainError> {
-    std::fs::read(path).map_err(|e| crate::checkpoint::io("read", path, e))
+    std::fs::read(path).map_err(|e| crate::run::checkpoint::io("read", path, e))
 }
 
 /// Records the checksums of every file in the checkpoint folder `dir` in a new
 /// `checksums.json` (fsynced).
 pub fn seal(dir: &Path) -> Result<(), TrainError> {
     let mut files = BTreeMap::new();
-    let entries = std::fs::read_dir(dir).map_err(|e| crate::checkpoint::io("list", dir, e))?;
+    let entries = std::fs::read_dir(dir).map_err(|e| crate::run::checkpoint::io("list", dir, e))?;
     for entry in entries {
-        let entry = entry.map_err(|e| crate::checkpoint::io("list", dir, e))?;
+        let entry = entry.map_err(|e| crate::run::checkpoint::io("list", dir, e))?;
         let name = entry.file_name().to_string_lossy().into_owned();
         if name == CHECKSUMS_FILE || !entry.path().is_file() {
             continue;
         }
         files.insert(name, sum_of(&read(&entry.path())?));
     }
-    crate::checkpoint::write_json(&dir.join(CHECKSUMS_FILE), &Checksums { files })
+    crate::run::checkpoint::write_json(&dir.join(CHECKSUMS_FILE), &Checksums { files })
 }
 
 /// Checks every file `checksums.json` of the checkpoint folder `dir` lists; an error names
@@ -70,7 +70,7 @@ pub fn verify(dir: &Path) -> Result<bool, TrainError> {
     if !path.is_file() {
         return Ok(false);
     }
-    let sums: Checksums = crate::checkpoint::read_json(&path)?;
+    let sums: Checksums = crate::run::checkpoint::read_json(&path)?;
     for (name, expected) in &sums.files {
         let file = dir.join(name);
         if !file.is_file() {

@@ -14,6 +14,8 @@ use crate::algo::{Algo, Ppo, Vpg};
 use crate::device::DeviceSpec;
 use crate::nn::{ActorConfig, CriticConfig};
 
+pub mod presets;
+
 /// The most parallel envs a run may have.
 pub const MAX_NUM_ENVS: usize = 1024;
 /// The largest batch (`num_envs * num_steps`) a run may have.
@@ -94,7 +96,7 @@ pub struct TrainConfig {
     /// Scale the rewards training sees as Gymnasium's `NormalizeReward`: each env keeps a
     /// discounted return `G = G * gamma * (1 - terminated) + r`, and rewards are divided by
     /// `sqrt(var + 1e-8)` of a running variance of the `G`s (shared by the envs, updated each
-    /// step); see [`crate::reward_norm`]. The logged episode returns stay raw; the state is
+    /// step); see [`crate::train::reward_norm`]. The logged episode returns stay raw; the state is
     /// saved in checkpoints. The critic then predicts scaled returns, so the value-estimation
     /// error of evaluations (raw discounted return minus `V(s0)`) is no longer on one scale.
     /// Off in the paper.
@@ -207,7 +209,7 @@ impl TrainConfig {
     pub fn preset(algo: &str, env: &str) -> Result<Self, ConfigError> {
         // `gym:Hopper` gets Hopper's preset too: the task is the same.
         let id = critic_envs::task_id(env);
-        let mut config = match crate::presets::find(algo, &id) {
+        let mut config = match presets::find(algo, &id) {
             Some(text) => Self::from_toml(text, &format!("preset configs/{algo}/{id}.toml"))?,
             None => Self {
                 algo: default_algo(algo)?,

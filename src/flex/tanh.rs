@@ -356,7 +356,7 @@ pub fn tanh<const D: usize>(x: Tensor<D>) -> Tensor<D> {
     let x = x.into_dispatch();
     match x.autodiff {
         DispatchAutodiffContext::Disabled => {
-            Tensor::from_primitive::<Flex>(forward(super::flex::from_dispatch(x), false).0)
+            Tensor::from_primitive::<Flex>(forward(super::raw::from_dispatch(x), false).0)
         }
         DispatchAutodiffContext::Enabled(GradientCheckpointingStrategy::Disabled) => {
             tracked::<NoCheckpointing, D>(x)

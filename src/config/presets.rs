@@ -4,7 +4,7 @@ macro_rules! presets {
     ($($algo:literal / $id:literal),* $(,)?) => {
         /// `(algo, env id, TOML text)` of every preset in `configs/`.
         pub const PRESETS: &[(&str, &str, &str)] = &[
-            $(($algo, $id, include_str!(concat!("../configs/", $algo, "/", $id, ".toml")))),*
+            $(($algo, $id, include_str!(concat!("../../configs/", $algo, "/", $id, ".toml")))),*
         ];
     };
 }

@@ -2,14 +2,14 @@
 //!
 //! Burn computes the layer as a matrix product into a zeroed buffer (which Burn's `Bytes`
 //! copies again when malloc's alignment is below its own), a second pass for the bias, and
-//! [`super::fast_tanh`] as a third node of the autodiff graph. Here the product goes straight
+//! [`super::tanh::tanh`] as a third node of the autodiff graph. Here the product goes straight
 //! into an uninitialised buffer ([`super::gemm`]: the same `gemm` call as flex's, so the same
 //! bits), the bias add and the tanh run in one sweep over cache-sized blocks, and the graph
 //! gets one node. The backward pass is Burn's own for these operations, in the same order: the
 //! gradient times the tanh's slope, then Burn's linear backward (the input's and the weight's
 //! products through [`super::gemm`], the bias's sum through flex).
 //! So a network computes exactly what it computes with Burn's `Linear` and
-//! [`super::fast_tanh`] (`fused_layers_are_bit_identical_to_linear_then_tanh`), only faster.
+//! [`super::tanh::tanh`] (`fused_layers_are_bit_identical_to_linear_then_tanh`), only faster.
 //! Other backends, dtypes and shapes take that composition.
 
 use burn::backend::autodiff::checkpoint::base::Checkpointer;
@@ -36,7 +36,7 @@ pub fn linear_tanh(layer: &Linear, x: Tensor<2>) -> Tensor<2> {
         && layer.weight.val().dtype() == DType::F32
         && layer.bias.is_some();
     if !fusable {
-        return super::fast_tanh(layer.forward(x));
+        return crate::flex::tanh::tanh(layer.forward(x));
     }
     let weight = layer.weight.val();
     // An input without autodiff meets autodiff parameters as a constant, as Burn's ops take
@@ -52,7 +52,7 @@ pub fn linear_tanh(layer: &Linear, x: Tensor<2>) -> Tensor<2> {
     let x = x.into_dispatch();
     match x.autodiff {
         DispatchAutodiffContext::Disabled => {
-            let [x, weight, bias] = [x, weight, bias].map(super::flex::from_dispatch);
+            let [x, weight, bias] = [x, weight, bias].map(super::raw::from_dispatch);
             Tensor::from_primitive::<Flex>(forward(&x, &weight, &bias, false).0)
         }
         DispatchAutodiffContext::Enabled(GradientCheckpointingStrategy::Disabled) => {
@@ -215,7 +215,7 @@ mod tests {
                 before + 1,
                 "the fused layer ran"
             );
-            let plain = crate::nn::fast_tanh(layer.forward(x.clone()));
+            let plain = crate::flex::tanh::tanh(layer.forward(x.clone()));
             assert_eq!(
                 bits(fused.clone()),
                 bits(plain.clone()),
@@ -261,7 +261,7 @@ mod tests {
             );
             assert_eq!(
                 bits(fused),
-                bits(crate::nn::fast_tanh(valid.forward(x))),
+                bits(crate::flex::tanh::tanh(valid.forward(x))),
                 "forward without autodiff"
             );
         }

@@ -13,7 +13,7 @@
 //! - `envs.json`: the vector env's state: per-env step counters and episode accumulators, and
 //!   each env's own state (physics, RNG, time-limit counter) where the env can save it;
 //! - `checksums.json`: every other file's size and CRC-32C, written last and checked before a
-//!   load ([`crate::checksums`]).
+//!   load ([`crate::run::checksums`]).
 //!
 //! In a run folder, checkpoints live in `checkpoints/NNNNNNNN/` (the iteration, zero-padded),
 //! and `checkpoints/latest` names the current one. A new checkpoint is written into a
@@ -321,14 +321,14 @@ fn named_latest(run_dir: &Path) -> Result<Option<PathBuf>, TrainError> {
 }
 
 /// The newest checkpoint folder of `run_dir` whose files pass their checksums (see
-/// [`crate::checksums`]), for a run folder whose `checkpoints/latest` is missing (deleted by
+/// [`crate::run::checksums`]), for a run folder whose `checkpoints/latest` is missing (deleted by
 /// hand, or lost with a disk's cache): a folder is renamed into place only once complete, so
 /// the newest one that verifies is the run's latest.
 pub fn newest_complete(run_dir: &Path) -> Option<PathBuf> {
     checkpoint_folders(run_dir)
         .into_iter()
         .rev()
-        .find(|dir| crate::checksums::verify(dir).is_ok())
+        .find(|dir| crate::run::checksums::verify(dir).is_ok())
 }
 
 /// Whether the run folder `run_dir` has checkpoint folders but no `checkpoints/latest`.

@@ -22,7 +22,7 @@ use burn::optim::{
 };
 use burn::tensor::{DType, Device, Tensor, TensorData};
 
-use crate::nn::flex::primitive;
+use super::raw::primitive;
 
 #[cfg(test)]
 thread_local! {

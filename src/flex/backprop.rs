@@ -1,6 +1,6 @@
 //! The forward and backward pass of an MLP body with a linear head on Burn's flex backend,
-//! without the autodiff graph: what [`super::value_loss_and_grads`],
-//! [`super::clipped_surrogate_and_grads`] and [`super::vanilla_pg_and_grads`] share.
+//! without the autodiff graph: what [`super::value_grad::value_loss_and_grads`],
+//! [`super::policy_grad::clipped_surrogate_and_grads`] and [`super::policy_grad::vanilla_pg_and_grads`] share.
 //!
 //! The forward pass keeps what the backward pass needs. The backward pass calls the flex
 //! operations Burn's autodiff calls for these layers, in the same order (the head's bias,
@@ -16,8 +16,9 @@ use burn::nn::Linear;
 use burn::optim::GradientsParams;
 use burn::tensor::{DType, Tensor};
 
-use super::flex::primitive;
-use super::{Mlp, gemm};
+use super::gemm;
+use super::raw::primitive;
+use crate::nn::Mlp;
 
 /// Whether this path applies to a network of `body` and `head` fed with `inputs`: all on a
 /// flex device, all `f32`, every layer with a bias.

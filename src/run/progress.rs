@@ -10,7 +10,7 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use crate::error::TrainError;
-use crate::trainer::IterationStats;
+use crate::train::IterationStats;
 
 /// The CSV header, in column order.
 pub const COLUMNS: [&str; 24] = [
@@ -127,7 +127,7 @@ impl CsvLogger {
         let rows = kept.len() as u64 - 1;
         let mut body = kept.join("\n");
         body.push('\n');
-        crate::checkpoint::write_durably(path, body.as_bytes())?;
+        crate::run::checkpoint::write_durably(path, body.as_bytes())?;
         let file = std::fs::OpenOptions::new()
             .append(true)
             .open(path)

@@ -17,9 +17,9 @@ use burn::backend::ops::FloatTensorOps;
 use burn::optim::GradientsParams;
 use burn::tensor::{DType, Shape, Tensor};
 
-use super::Critic;
 use super::backprop;
-use super::flex::primitive;
+use super::raw::primitive;
+use crate::nn::Critic;
 
 #[cfg(test)]
 thread_local! {
@@ -75,9 +75,9 @@ pub fn value_loss_and_grads(
 
 #[cfg(test)]
 mod tests {
+    use super::backprop::testing::assert_layer_grads_identical;
     use super::*;
     use crate::nn::CriticConfig;
-    use crate::nn::backprop::testing::assert_layer_grads_identical;
     use burn::tensor::{Device, TensorData};
     use rand::{RngExt, SeedableRng};
     use rand_chacha::ChaCha8Rng;
@@ -132,7 +132,7 @@ mod tests {
     #[cfg(feature = "ndarray")]
     #[test]
     fn other_backends_take_autodiff() {
-        let device = crate::nn::backprop::testing::ndarray_autodiff();
+        let device = super::backprop::testing::ndarray_autodiff();
         let critic = CriticConfig::default().init(3, &mut ChaCha8Rng::seed_from_u64(1), &device);
         let obs = Tensor::<2>::zeros([4, 3], &device);
         let returns = Tensor::<1>::zeros([4], &device);
