@@ -266,12 +266,16 @@ pub fn make_for_render(name: &str) -> Result<Box<dyn Env>, EnvError> {
 
 #[cfg(feature = "gymnasium")]
 fn make_gymnasium(id: &str) -> Result<Box<dyn Env>, EnvError> {
-    Ok(Box::new(crate::gymnasium::GymEnv::make(id)?))
+    Ok(Box::new(
+        crate::gymnasium::GymEnv::make(id).map_err(with_known_ids)?,
+    ))
 }
 
 #[cfg(feature = "gymnasium")]
 fn make_gymnasium_for_render(id: &str) -> Result<Box<dyn Env>, EnvError> {
-    Ok(Box::new(crate::gymnasium::GymEnv::make_for_render(id)?))
+    Ok(Box::new(
+        crate::gymnasium::GymEnv::make_for_render(id).map_err(with_known_ids)?,
+    ))
 }
 
 #[cfg(not(feature = "gymnasium"))]
@@ -287,8 +291,21 @@ fn make_gymnasium(id: &str) -> Result<Box<dyn Env>, EnvError> {
     Err(unknown_env(id))
 }
 
-/// The error for a name no registry knows.
-pub(crate) fn unknown_env(name: &str) -> EnvError {
+/// Gymnasium's "unknown env" with the names critic knows in front.
+#[cfg(feature = "gymnasium")]
+fn with_known_ids(e: EnvError) -> EnvError {
+    match e {
+        EnvError::UnknownEnv { name, known } => EnvError::UnknownEnv {
+            name,
+            known: format!("{}; or {known}", known_env_ids().join(", ")),
+        },
+        e => e,
+    }
+}
+
+/// The error for a name no registry knows (with `gymnasium`, Gymnasium says it).
+#[cfg(not(feature = "gymnasium"))]
+fn unknown_env(name: &str) -> EnvError {
     EnvError::UnknownEnv {
         name: name.to_string(),
         known: known_env_ids().join(", "),

@@ -307,13 +307,11 @@ fn make_error(py: Python<'_>, gym: &Bound<'_, PyModule>, id: &str, err: &PyErr) 
     };
     let message = err.value(py).to_string();
     if is("UnregisteredEnv") || is("DeprecatedEnv") {
-        let mut unknown = crate::registry::unknown_env(id);
-        if let EnvError::UnknownEnv { known, .. } = &mut unknown {
-            known.push_str(&format!(
-                "; or any id registered with Gymnasium (Gymnasium says: {message})"
-            ));
-        }
-        return unknown;
+        // The registry ([`crate::make`]) puts the names it knows in front.
+        return EnvError::UnknownEnv {
+            name: id.to_string(),
+            known: format!("any id registered with Gymnasium (Gymnasium says: {message})"),
+        };
     }
     if is("DependencyNotInstalled") {
         return EnvError::Python(format!(

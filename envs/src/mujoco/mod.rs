@@ -141,7 +141,10 @@ impl MujocoEnv {
     /// Makes the env with Gymnasium's id `id` (`"Hopper-v5"`), reading its model file from
     /// [`assets_dir`]. Call [`Env::reset`] before stepping it.
     pub fn new(id: &str) -> Result<Self, EnvError> {
-        let task = Task::from_id(id).ok_or_else(|| crate::registry::unknown_env(id))?;
+        let task = Task::from_id(id).ok_or_else(|| EnvError::UnknownEnv {
+            name: id.to_string(),
+            known: Task::ALL.map(Task::id).join(", "),
+        })?;
         let fail = |message: String| EnvError::Other {
             env: id.to_string(),
             message,

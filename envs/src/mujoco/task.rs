@@ -82,6 +82,15 @@ fn inside(x: f64, (lo, hi): (f64, f64)) -> bool {
 }
 
 impl Task {
+    /// Every task.
+    pub const ALL: [Task; 5] = [
+        Task::Hopper,
+        Task::Walker2d,
+        Task::HalfCheetah,
+        Task::Ant,
+        Task::Humanoid,
+    ];
+
     /// The task of Gymnasium's id `id`.
     pub fn from_id(id: &str) -> Option<Self> {
         Some(match id {
