@@ -75,7 +75,7 @@ pub use critic_envs as envs;
 
 pub use algo::{Algo, PolicyUpdate, Ppo, UpdateRule, Vpg};
 pub use config::{ConfigError, TrainConfig};
-pub use error::TrainError;
+pub use error::{RunFolderProblem, TrainError};
 pub use nn::{NetworkShape, PolicyNetwork, ValueNetwork};
 pub use policy::{ActMode, Policy};
 pub use run::{RunSummary, resume, resume_with, run, run_with};

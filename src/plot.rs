@@ -119,8 +119,7 @@ impl Figure {
             let root = BitMapBackend::new(&tmp, self.size()).into_drawing_area();
             self.draw(&root)?;
         }
-        std::fs::rename(&tmp, path)
-            .map_err(|e| TrainError::Io(format!("cannot write {}: {e}", path.display())))
+        std::fs::rename(&tmp, path).map_err(|e| TrainError::io("write", &path, e))
     }
 
     /// Writes `DIR/NAME.svg` and `DIR/NAME.png`.
@@ -144,8 +143,9 @@ impl Figure {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), TrainError> {
-        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| {
-            TrainError::Io(format!("cannot draw the figure `{}`: {e}", self.title))
+        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| TrainError::Plot {
+            title: self.title.clone(),
+            message: e.to_string(),
         };
         root.fill(&WHITE).map_err(err)?;
         let (title, body) = root.split_vertically(TITLE_HEIGHT);

@@ -85,7 +85,7 @@ impl<P: PolicyNetwork, V: ValueNetwork> Policy<P, V> {
         let normalizer = if config.normalize_observations {
             let mut n = ObsNormalizer::load(&dir.join(NORMALIZER_FILE))?;
             if n.stats.dim() != obs_dim {
-                return Err(TrainError::Io(format!(
+                return Err(TrainError::Mismatch(format!(
                     "{} has statistics for {} values but the policy observes {obs_dim}",
                     dir.join(NORMALIZER_FILE).display(),
                     n.stats.dim()
@@ -143,7 +143,7 @@ impl<P: PolicyNetwork, V: ValueNetwork> Policy<P, V> {
             ("action", env.action_space(), &self.spaces.action),
         ] {
             if found != expected {
-                return Err(TrainError::Setup(format!(
+                return Err(TrainError::Mismatch(format!(
                     "env `{}` has {what} space {}, but the policy was trained on {}; evaluate \
                      it on the env it was trained on",
                     env.id(),
@@ -157,7 +157,7 @@ impl<P: PolicyNetwork, V: ValueNetwork> Policy<P, V> {
 
     fn input(&self, obs: &[f64]) -> Result<Tensor<2>, TrainError> {
         if obs.len() != self.obs_dim {
-            return Err(TrainError::Setup(format!(
+            return Err(TrainError::Mismatch(format!(
                 "the policy expects {} observation values, got {}",
                 self.obs_dim,
                 obs.len()
@@ -185,7 +185,7 @@ impl<P: PolicyNetwork, V: ValueNetwork> Policy<P, V> {
         self.spaces
             .action
             .clip_action(&action)
-            .map_err(TrainError::Setup)
+            .map_err(TrainError::Mismatch)
     }
 
     /// The critic's value of one raw observation.

@@ -108,10 +108,18 @@ fn a_rule_of_ones_own_is_recorded_and_a_resume_must_give_the_same() {
         saved.contains("name = \"clipped-vpg\"") && saved.contains("max_advantage = 2.0"),
         "{saved}"
     );
-    let err = critic::resume_with(builder(2 * steps, rule(3.0)), &out, &stop, |_, _| {})
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("algo.max_advantage"), "{err}");
+    // The rule's policy steps per iteration, which config.toml cannot say, for `critic plot`.
+    let status = critic::run::read_status(&out).unwrap();
+    assert_eq!(status.policy_steps_per_iteration, Some(1));
+    match critic::resume_with(builder(2 * steps, rule(3.0)), &out, &stop, |_, _| {}) {
+        Err(critic::TrainError::ConfigChanged { key, message, .. }) => {
+            assert_eq!(key, "algo.max_advantage", "{message}")
+        }
+        other => panic!(
+            "expected ConfigChanged, got {:?}",
+            other.map(|s| s.env_steps)
+        ),
+    }
     let done = critic::resume_with(builder(2 * steps, rule(2.0)), &out, &stop, |_, _| {}).unwrap();
     assert_eq!(done.env_steps, 2 * steps);
     // Without the rule, the config names an algo critic does not have.

@@ -5,7 +5,7 @@ use std::sync::atomic::AtomicBool;
 
 use critic::envs::{Action, Env};
 use critic::run::progress::COLUMNS;
-use critic::{ActMode, Policy, TrainConfig, run};
+use critic::{ActMode, Policy, RunFolderProblem, TrainConfig, TrainError, run};
 use rand::SeedableRng;
 
 fn short(algo: &str, env: &str) -> TrainConfig {
@@ -154,9 +154,12 @@ fn an_existing_run_is_never_overwritten() {
     let config = short("vpg", "CartPole-v1");
     run(&config, &out, &AtomicBool::new(false), |_, _| {}).unwrap();
     let before = std::fs::read(out.join("progress.csv")).unwrap();
-    let err = run(&config, &out, &AtomicBool::new(false), |_, _| {})
-        .unwrap_err()
-        .to_string();
+    let err = run(&config, &out, &AtomicBool::new(false), |_, _| {}).unwrap_err();
+    assert!(
+        matches!(&err, TrainError::RunFolder { problem: RunFolderProblem::NotEmpty, dir, .. } if *dir == out),
+        "{err:?}"
+    );
+    let err = err.to_string();
     assert!(
         err.contains("already holds a run") && err.contains("--resume"),
         "{err}"
@@ -214,8 +217,12 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
             std::fs::write(&actor, content).unwrap();
             let err = Policy::load(&out, &device)
                 .err()
-                .unwrap_or_else(|| panic!("a {what} actor loads"))
-                .to_string();
+                .unwrap_or_else(|| panic!("a {what} actor loads"));
+            assert!(
+                matches!(&err, TrainError::Corrupt { path, .. } if path.ends_with("actor.bpk")),
+                "{what}: {err:?}"
+            );
+            let err = err.to_string();
             assert!(err.contains("actor.bpk"), "{what}: {err}");
         }
     };
@@ -238,8 +245,9 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
     std::fs::copy(other_actor, &actor).unwrap();
     let err = Policy::load(&out, &device)
         .err()
-        .expect("an actor of another architecture loads")
-        .to_string();
+        .expect("an actor of another architecture loads");
+    assert!(matches!(err, TrainError::Corrupt { .. }), "{err:?}");
+    let err = err.to_string();
     assert!(
         err.contains("actor.bpk") && err.contains("architecture"),
         "{err}"
@@ -265,7 +273,39 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
 
     let err = Policy::load(dir.path(), &device)
         .err()
-        .expect("a folder that is not a run loads")
-        .to_string();
-    assert!(err.contains("not a run folder"), "{err}");
+        .expect("a folder that is not a run loads");
+    assert!(
+        matches!(
+            err,
+            TrainError::RunFolder {
+                problem: RunFolderProblem::NotARunFolder,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("not a run folder"), "{err}");
+
+    // The operating system's error is the source of an Io error, and its message is in the
+    // error's own.
+    let file = dir.path().join("a-file");
+    std::fs::write(&file, "").unwrap();
+    let config = short("vpg", "CartPole-v1");
+    let err = run(
+        &config,
+        &file.join("run"),
+        &AtomicBool::new(false),
+        |_, _| {},
+    )
+    .unwrap_err();
+    let TrainError::Io { path, source, .. } = &err else {
+        panic!("expected Io, got {err:?}");
+    };
+    assert!(path.starts_with(&file), "{err}");
+    assert!(err.to_string().contains(&source.to_string()), "{err}");
+    let inner = std::error::Error::source(&err).expect("a source");
+    assert!(
+        inner.downcast_ref::<std::io::Error>().is_some(),
+        "{inner:?}"
+    );
 }

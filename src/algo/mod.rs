@@ -347,7 +347,8 @@ impl Algo {
     }
 
     /// Gradient steps the policy takes per iteration on a batch of `batch_size`: one for VPG,
-    /// `epochs * ceil(batch_size / minibatch_size)` for PPO; counted as one for a custom rule.
+    /// `epochs * ceil(batch_size / minibatch_size)` for PPO; one for a custom rule, whose own
+    /// [`PolicyUpdate::policy_steps`] says (a run records it in `status.json`).
     pub fn policy_steps(&self, batch_size: usize) -> u64 {
         match self {
             Algo::Vpg(_) | Algo::Custom(_) => 1,

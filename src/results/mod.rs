@@ -17,7 +17,7 @@ pub use figures::{figure_names, figures};
 pub use summary::summary_markdown;
 
 use crate::config::TrainConfig;
-use crate::error::TrainError;
+use crate::error::{RunFolderProblem, TrainError};
 use crate::run::PROGRESS_FILE;
 use crate::run::checkpoint::CONFIG_FILE;
 use crate::sweep::{MANIFEST_FILE, Manifest};
@@ -50,13 +50,28 @@ pub struct RunData {
 }
 
 impl RunData {
+    /// The policy's gradient steps per iteration: from the config for VPG and PPO, from
+    /// `status.json` for an update rule of your own (one if it does not say).
+    pub fn policy_steps_per_iteration(&self) -> u64 {
+        match &self.config.algo {
+            crate::Algo::Custom(_) => crate::run::read_status(&self.dir)
+                .and_then(|s| s.policy_steps_per_iteration)
+                .unwrap_or(1),
+            algo => algo.policy_steps(self.config.batch_size()),
+        }
+    }
+
     /// Reads a run folder's `config.toml` and `progress.csv`.
     pub fn load(dir: &Path) -> Result<Self, TrainError> {
-        let config = TrainConfig::load(&dir.join(CONFIG_FILE))
-            .map_err(|e| TrainError::Io(format!("{} is not a run folder: {e}", dir.display())))?;
+        let config = TrainConfig::load(&dir.join(CONFIG_FILE)).map_err(|e| {
+            TrainError::run_folder(
+                dir,
+                RunFolderProblem::NotARunFolder,
+                format!("{} is not a run folder: {e}", dir.display()),
+            )
+        })?;
         let csv = dir.join(PROGRESS_FILE);
-        let text = std::fs::read_to_string(&csv)
-            .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", csv.display())))?;
+        let text = std::fs::read_to_string(&csv).map_err(|e| TrainError::io("read", &csv, e))?;
         Ok(Self::from_csv(dir, config, &text))
     }
 
@@ -100,7 +115,7 @@ impl RunData {
     /// `column` against the policy's gradient steps so far (iteration times
     /// [`crate::Algo::policy_steps`]).
     pub fn series_by_policy_steps(&self, column: &str) -> Vec<(f64, f64)> {
-        let per = self.config.algo.policy_steps(self.config.batch_size()) as f64;
+        let per = self.policy_steps_per_iteration() as f64;
         self.series("iteration", column)
             .into_iter()
             .map(|(i, y)| (i * per, y))
@@ -122,17 +137,26 @@ pub fn collect_runs(paths: &[PathBuf]) -> Result<Vec<RunData>, TrainError> {
     let mut dirs = Vec::new();
     for path in paths {
         if !path.is_dir() {
-            return Err(TrainError::Io(format!(
-                "{} is not a folder; give sweep folders or run folders",
-                path.display()
-            )));
+            return Err(TrainError::run_folder(
+                path,
+                RunFolderProblem::NoRuns,
+                format!(
+                    "{} is not a folder; give sweep folders or run folders",
+                    path.display()
+                ),
+            ));
         }
         let found = run_dirs(path, 4)?;
         if found.is_empty() {
-            return Err(TrainError::Io(format!(
-                "{} holds no runs (no {MANIFEST_FILE}, and no folder with {CONFIG_FILE} and {PROGRESS_FILE})",
-                path.display()
-            )));
+            return Err(TrainError::run_folder(
+                path,
+                RunFolderProblem::NoRuns,
+                format!(
+                    "{} holds no runs (no {MANIFEST_FILE}, and no folder with {CONFIG_FILE} \
+                     and {PROGRESS_FILE})",
+                    path.display()
+                ),
+            ));
         }
         for dir in found {
             if !dirs.contains(&dir) {
@@ -150,13 +174,13 @@ fn is_run_dir(dir: &Path) -> bool {
 fn run_dirs(dir: &Path, depth: usize) -> Result<Vec<PathBuf>, TrainError> {
     let manifest = dir.join(MANIFEST_FILE);
     if manifest.is_file() {
-        let text = std::fs::read_to_string(&manifest)
-            .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", manifest.display())))?;
+        let text =
+            std::fs::read_to_string(&manifest).map_err(|e| TrainError::io("read", &manifest, e))?;
         let m: Manifest = serde_json::from_str(&text).map_err(|e| {
-            TrainError::Io(format!(
-                "{} is not a sweep manifest: {e}",
-                manifest.display()
-            ))
+            TrainError::corrupt(
+                &manifest,
+                format!("{} is not a sweep manifest: {e}", manifest.display()),
+            )
         })?;
         return Ok(m
             .runs
@@ -172,7 +196,7 @@ fn run_dirs(dir: &Path, depth: usize) -> Result<Vec<PathBuf>, TrainError> {
         return Ok(Vec::new());
     }
     let mut subdirs: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", dir.display())))?
+        .map_err(|e| TrainError::io("read", &dir, e))?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.is_dir())
         .collect();
@@ -312,8 +336,7 @@ pub fn write_report(
     out: &Path,
     step_counts: &[u64],
 ) -> Result<Vec<PathBuf>, TrainError> {
-    std::fs::create_dir_all(out)
-        .map_err(|e| TrainError::Io(format!("cannot create {}: {e}", out.display())))?;
+    std::fs::create_dir_all(out).map_err(|e| TrainError::io("create", &out, e))?;
     let groups = group_runs(runs);
     let mut written = Vec::new();
     for (name, figure) in figures(runs, &groups) {

@@ -33,7 +33,7 @@ use critic_envs::Space;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::error::TrainError;
+use crate::error::{RunFolderProblem, TrainError};
 
 /// The config's file, in a run folder and in each checkpoint.
 pub const CONFIG_FILE: &str = "config.toml";
@@ -114,27 +114,28 @@ impl RngState {
     }
 }
 
-pub(crate) fn io(what: &str, path: &Path, e: impl std::fmt::Display) -> TrainError {
-    TrainError::Io(format!("cannot {what} {}: {e}", path.display()))
+/// [`TrainError::Io`] of an error that is not the operating system's (Burn's, serde's).
+pub(crate) fn io_other(action: &'static str, path: &Path, e: impl std::fmt::Debug) -> TrainError {
+    TrainError::io(action, path, std::io::Error::other(format!("{e:?}")))
 }
 
 /// Flushes a file's data to disk.
 pub(crate) fn fsync_file(path: &Path) -> Result<(), TrainError> {
     File::open(path)
         .and_then(|f| f.sync_all())
-        .map_err(|e| io("sync", path, e))
+        .map_err(|e| TrainError::io("sync", path, e))
 }
 
 /// Flushes a folder's entries (creations, renames) to disk.
 pub(crate) fn fsync_dir(dir: &Path) -> Result<(), TrainError> {
     File::open(dir)
         .and_then(|f| f.sync_all())
-        .map_err(|e| io("sync", dir, e))
+        .map_err(|e| TrainError::io("sync", dir, e))
 }
 
 /// [`critic_envs::write_atomically`] (durable and atomic), with critic's error.
 pub fn write_durably(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
-    critic_envs::write_atomically(path, bytes).map_err(|e| io("write", path, e))
+    critic_envs::write_atomically(path, bytes).map_err(|e| TrainError::io("write", path, e))
 }
 
 /// Writes a new file in a checkpoint folder being built (fsynced; the folder is renamed into
@@ -145,12 +146,13 @@ pub(crate) fn write_new(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
         f.write_all(bytes)?;
         f.sync_all()
     })()
-    .map_err(|e| io("write", path, e))
+    .map_err(|e| TrainError::io("write", path, e))
 }
 
 /// Serialises `value` as pretty JSON into a new file.
 pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), TrainError> {
-    let text = serde_json::to_string_pretty(value).map_err(|e| io("serialise", path, e))?;
+    let text = serde_json::to_string_pretty(value)
+        .map_err(|e| TrainError::io("serialise", path, std::io::Error::other(e)))?;
     write_new(path, text.as_bytes())
 }
 
@@ -158,16 +160,22 @@ pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), Tra
 pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, TrainError> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         if e.kind() == std::io::ErrorKind::NotFound {
-            TrainError::Io(format!("checkpoint file {} does not exist", path.display()))
+            TrainError::corrupt(
+                path,
+                format!("checkpoint file {} does not exist", path.display()),
+            )
         } else {
-            io("read", path, e)
+            TrainError::io("read", path, e)
         }
     })?;
     serde_json::from_str(&text).map_err(|e| {
-        TrainError::Io(format!(
-            "{} is not a valid checkpoint file (truncated or corrupt): {e}",
-            path.display()
-        ))
+        TrainError::corrupt(
+            path,
+            format!(
+                "{} is not a valid checkpoint file (truncated or corrupt): {e}",
+                path.display()
+            ),
+        )
     })
 }
 
@@ -195,7 +203,7 @@ pub(crate) fn save_module<M: Module>(
     path: &Path,
 ) -> Result<(), TrainError> {
     if !all_finite(module) {
-        return Err(TrainError::Io(format!(
+        return Err(TrainError::NonFiniteState(format!(
             "the {name} has non-finite parameters; not writing {}",
             path.display()
         )));
@@ -203,7 +211,7 @@ pub(crate) fn save_module<M: Module>(
     module
         .clone()
         .save_file(path)
-        .map_err(|e| io("write", path, format!("{e:?}")))?;
+        .map_err(|e| io_other("write", path, e))?;
     fsync_file(path)
 }
 
@@ -212,7 +220,7 @@ pub(crate) fn save_module<M: Module>(
 /// Burn writes a record's tensors in the iteration order of a `HashMap`, which changes from
 /// process to process; sorting makes two identical states give identical files.
 pub(crate) fn save_optimizer(record: OptimizerRecord, path: &Path) -> Result<(), TrainError> {
-    let fail = |e: String| io("write", path, e);
+    let fail = |e: String| io_other("write", path, e);
     let bytes = record.into_bytes().map_err(|e| fail(format!("{e:?}")))?;
     let reader = burn_pack::Reader::from_bytes(bytes).map_err(|e| fail(format!("{e:?}")))?;
     let scalars = reader.scalars().clone();
@@ -255,17 +263,20 @@ pub fn load_spaces(dir: &Path) -> Result<Spaces, TrainError> {
 /// Loads weights from `path` into `module`, which must have the same architecture.
 pub fn load_module<M: Module>(module: M, path: &Path) -> Result<M, TrainError> {
     if !path.exists() {
-        return Err(TrainError::Io(format!(
-            "checkpoint file {} does not exist",
-            path.display()
-        )));
+        return Err(TrainError::corrupt(
+            path,
+            format!("checkpoint file {} does not exist", path.display()),
+        ));
     }
     module.try_load_file(path).map_err(|e| {
-        TrainError::Io(format!(
-            "{} is not a valid checkpoint for this network (corrupt, truncated, or saved from \
-             another architecture): {e:?}",
-            path.display()
-        ))
+        TrainError::corrupt(
+            path,
+            format!(
+                "{} is not a valid checkpoint for this network (corrupt, truncated, or saved \
+                 from another architecture): {e:?}",
+                path.display()
+            ),
+        )
     })
 }
 
@@ -279,15 +290,23 @@ pub fn resolve(dir: &Path) -> Result<PathBuf, TrainError> {
         return Ok(dir.to_path_buf());
     }
     if dir.join(CONFIG_FILE).is_file() {
-        return Err(TrainError::Io(format!(
-            "{} holds a run but no checkpoint yet (it was stopped before its first one)",
-            dir.display()
-        )));
+        return Err(TrainError::run_folder(
+            dir,
+            RunFolderProblem::NoCheckpointYet,
+            format!(
+                "{} holds a run but no checkpoint yet (it was stopped before its first one)",
+                dir.display()
+            ),
+        ));
     }
-    Err(TrainError::Io(format!(
-        "{} is not a run folder or a checkpoint (no {CONFIG_FILE}, no {CHECKPOINTS_DIR}/)",
-        dir.display()
-    )))
+    Err(TrainError::run_folder(
+        dir,
+        RunFolderProblem::NotARunFolder,
+        format!(
+            "{} is not a run folder or a checkpoint (no {CONFIG_FILE}, no {CHECKPOINTS_DIR}/)",
+            dir.display()
+        ),
+    ))
 }
 
 /// The current checkpoint of the run folder `run_dir`, if it has one: the one
@@ -306,16 +325,20 @@ fn named_latest(run_dir: &Path) -> Result<Option<PathBuf>, TrainError> {
     let name = match std::fs::read_to_string(&pointer) {
         Ok(name) => name.trim().to_string(),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(io("read", &pointer, e)),
+        Err(e) => return Err(TrainError::io("read", &pointer, e)),
     };
     let valid = !name.is_empty() && name.bytes().all(|b| b.is_ascii_digit());
     let dir = run_dir.join(CHECKPOINTS_DIR).join(&name);
     if !valid || !dir.is_dir() {
-        return Err(TrainError::Io(format!(
-            "{} names checkpoint `{name}`, which is not in {}; the run folder was changed by hand",
-            pointer.display(),
-            run_dir.join(CHECKPOINTS_DIR).display()
-        )));
+        return Err(TrainError::corrupt(
+            &pointer,
+            format!(
+                "{} names checkpoint `{name}`, which is not in {}; the run folder was changed by \
+                 hand",
+                pointer.display(),
+                run_dir.join(CHECKPOINTS_DIR).display()
+            ),
+        ));
     }
     Ok(Some(dir))
 }
@@ -377,11 +400,11 @@ pub fn commit(
     write: impl FnOnce(&Path) -> Result<(), TrainError>,
 ) -> Result<PathBuf, TrainError> {
     let root = run_dir.join(CHECKPOINTS_DIR);
-    std::fs::create_dir_all(&root).map_err(|e| io("create", &root, e))?;
+    std::fs::create_dir_all(&root).map_err(|e| TrainError::io("create", &root, e))?;
     let name = format!("{iteration:08}");
     let staging = root.join(format!(".{name}.partial-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&staging);
-    std::fs::create_dir(&staging).map_err(|e| io("create", &staging, e))?;
+    std::fs::create_dir(&staging).map_err(|e| TrainError::io("create", &staging, e))?;
     let result = write(&staging).and_then(|()| {
         crate::fault::point("checkpoint-written");
         fsync_dir(&staging)?;
@@ -392,9 +415,9 @@ pub fn commit(
             if named_latest(run_dir)?.as_deref() == Some(target.as_path()) {
                 return Ok(target);
             }
-            std::fs::remove_dir_all(&target).map_err(|e| io("replace", &target, e))?;
+            std::fs::remove_dir_all(&target).map_err(|e| TrainError::io("replace", &target, e))?;
         }
-        std::fs::rename(&staging, &target).map_err(|e| io("rename", &staging, e))?;
+        std::fs::rename(&staging, &target).map_err(|e| TrainError::io("rename", &staging, e))?;
         fsync_dir(&root)?;
         crate::fault::point("checkpoint-renamed");
         write_durably(&root.join(LATEST_FILE), format!("{name}\n").as_bytes())?;

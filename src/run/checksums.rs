@@ -43,16 +43,16 @@ fn sum_of(bytes: &[u8]) -> FileSum {
 }
 
 fn read(path: &Path) -> Result<Vec<u8>, TrainError> {
-    std::fs::read(path).map_err(|e| crate::run::checkpoint::io("read", path, e))
+    std::fs::read(path).map_err(|e| TrainError::io("read", path, e))
 }
 
 /// Records the checksums of every file in the checkpoint folder `dir` in a new
 /// `checksums.json` (fsynced).
 pub fn seal(dir: &Path) -> Result<(), TrainError> {
     let mut files = BTreeMap::new();
-    let entries = std::fs::read_dir(dir).map_err(|e| crate::run::checkpoint::io("list", dir, e))?;
+    let entries = std::fs::read_dir(dir).map_err(|e| TrainError::io("list", dir, e))?;
     for entry in entries {
-        let entry = entry.map_err(|e| crate::run::checkpoint::io("list", dir, e))?;
+        let entry = entry.map_err(|e| TrainError::io("list", dir, e))?;
         let name = entry.file_name().to_string_lossy().into_owned();
         if name == CHECKSUMS_FILE || !entry.path().is_file() {
             continue;
@@ -74,23 +74,29 @@ pub fn verify(dir: &Path) -> Result<bool, TrainError> {
     for (name, expected) in &sums.files {
         let file = dir.join(name);
         if !file.is_file() {
-            return Err(TrainError::Io(format!(
-                "checkpoint file {} is missing (its {CHECKSUMS_FILE} lists it)",
-                file.display()
-            )));
+            return Err(TrainError::corrupt(
+                &file,
+                format!(
+                    "checkpoint file {} is missing (its {CHECKSUMS_FILE} lists it)",
+                    file.display()
+                ),
+            ));
         }
         let found = sum_of(&read(&file)?);
         if found != *expected {
-            return Err(TrainError::Io(format!(
-                "checkpoint file {} is corrupt: {} bytes with CRC-32C {}, but {} bytes with \
-                 CRC-32C {} were written; restore it from a copy, or resume from an earlier \
-                 checkpoint",
-                file.display(),
-                found.bytes,
-                found.crc32c,
-                expected.bytes,
-                expected.crc32c
-            )));
+            return Err(TrainError::corrupt(
+                &file,
+                format!(
+                    "checkpoint file {} is corrupt: {} bytes with CRC-32C {}, but {} bytes with \
+                     CRC-32C {} were written; restore it from a copy, or resume from an earlier \
+                     checkpoint",
+                    file.display(),
+                    found.bytes,
+                    found.crc32c,
+                    expected.bytes,
+                    expected.crc32c
+                ),
+            ));
         }
     }
     Ok(true)

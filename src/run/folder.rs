@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::config::TrainConfig;
-use crate::error::TrainError;
+use crate::error::{RunFolderProblem, TrainError};
 use crate::run::checkpoint::{CONFIG_FILE, write_durably};
 
 /// The lock file a training process holds (`flock`) for as long as it uses the folder.
@@ -45,6 +45,11 @@ pub struct RunStatus {
     /// Why it stopped, or notes such as envs that started fresh episodes on a resume.
     #[serde(default)]
     pub notes: Vec<String>,
+    /// The policy's gradient steps per iteration, for an update rule of your own
+    /// ([`crate::PolicyUpdate::policy_steps`]; `critic plot` reads it, since config.toml cannot
+    /// say). Absent for VPG and PPO, whose config says it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub policy_steps_per_iteration: Option<u64>,
 }
 
 /// Reads `status.json` of a run folder, if it has one.
@@ -84,26 +89,22 @@ pub struct RunFolder {
     _lock: FolderLock,
 }
 
-fn io(what: &str, path: &Path, e: impl std::fmt::Display) -> TrainError {
-    TrainError::Io(format!("cannot {what} {}: {e}", path.display()))
-}
-
 impl RunFolder {
     /// Takes `dir` for a new run: creates it (atomically: of two processes, one creates it),
     /// or takes it if it exists and is empty; then locks it. Refuses a folder that holds
     /// anything, or that another process holds.
     pub fn create_new(dir: &Path) -> Result<Self, TrainError> {
         if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(parent).map_err(|e| io("create", parent, e))?;
+            std::fs::create_dir_all(parent).map_err(|e| TrainError::io("create", parent, e))?;
         }
         match std::fs::create_dir(dir) {
             Ok(()) => {}
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && dir.is_dir() => {}
-            Err(e) => return Err(io("create the run folder", dir, e)),
+            Err(e) => return Err(TrainError::io("create the run folder", dir, e)),
         }
         let folder = Self::lock(dir)?;
         let taken = std::fs::read_dir(dir)
-            .map_err(|e| io("read", dir, e))?
+            .map_err(|e| TrainError::io("read", dir, e))?
             .flatten()
             .any(|entry| entry.file_name() != LOCK_FILE);
         if taken {
@@ -116,7 +117,11 @@ impl RunFolder {
             } else {
                 "is not empty; choose another --out folder (critic never overwrites files)".into()
             };
-            return Err(TrainError::Io(format!("{} {what}", dir.display())));
+            return Err(TrainError::run_folder(
+                dir,
+                RunFolderProblem::NotEmpty,
+                format!("{} {what}", dir.display()),
+            ));
         }
         Ok(folder)
     }
@@ -124,11 +129,15 @@ impl RunFolder {
     /// Takes the existing run folder `dir` (one with a `config.toml`) to continue it.
     pub fn open(dir: &Path) -> Result<Self, TrainError> {
         if !dir.join(CONFIG_FILE).is_file() {
-            return Err(TrainError::Io(format!(
-                "{} is not a run folder (it has no {CONFIG_FILE}); --resume takes a folder a \
-                 run was trained into",
-                dir.display()
-            )));
+            return Err(TrainError::run_folder(
+                dir,
+                RunFolderProblem::NotARunFolder,
+                format!(
+                    "{} is not a run folder (it has no {CONFIG_FILE}); --resume takes a folder a \
+                     run was trained into",
+                    dir.display()
+                ),
+            ));
         }
         Self::lock(dir)
     }
@@ -175,7 +184,7 @@ impl RunFolder {
 /// (`vpg50-CartPole-v1-seed1`), with `-2`, `-3`, ... added when that is taken. Creation is
 /// atomic, so two processes started at once get two folders.
 pub fn create_fresh_run_dir(root: &Path, config: &TrainConfig) -> Result<PathBuf, TrainError> {
-    std::fs::create_dir_all(root).map_err(|e| io("create", root, e))?;
+    std::fs::create_dir_all(root).map_err(|e| TrainError::io("create", root, e))?;
     let base = format!(
         "{}-{}-seed{}",
         config.algo.label(),
@@ -191,7 +200,7 @@ pub fn create_fresh_run_dir(root: &Path, config: &TrainConfig) -> Result<PathBuf
         match std::fs::create_dir(&dir) {
             Ok(()) => return Ok(dir),
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-            Err(e) => return Err(io("create the run folder", &dir, e)),
+            Err(e) => return Err(TrainError::io("create the run folder", &dir, e)),
         }
     }
     unreachable!("some suffix is free")
@@ -242,12 +251,16 @@ impl FolderLock {
             .create(true)
             .truncate(false)
             .open(&path)
-            .map_err(|e| io("create the lock file", &path, e))?;
+            .map_err(|e| TrainError::io("create the lock file", &path, e))?;
         match try_flock_for(&file, grace) {
             Lock::Taken => {}
             Lock::Held => {
                 let holder = std::fs::read_to_string(&path).unwrap_or_default();
-                return Err(TrainError::Io(held(holder.trim())));
+                return Err(TrainError::run_folder(
+                    dir,
+                    RunFolderProblem::Locked,
+                    held(holder.trim()),
+                ));
             }
             Lock::Unsupported(e) => eprintln!(
                 "warning: the filesystem of {} does not support file locks ({e}): critic cannot \
@@ -259,7 +272,7 @@ impl FolderLock {
         }
         file.set_len(0)
             .and_then(|()| write!(file, "{} on {}", std::process::id(), hostname()))
-            .map_err(|e| io("write", &path, e))?;
+            .map_err(|e| TrainError::io("write", &path, e))?;
         Ok(Self { _file: file })
     }
 }
@@ -324,6 +337,7 @@ mod tests {
             checkpoint_env_steps: 300,
             total_steps: 1000,
             notes: vec![],
+            policy_steps_per_iteration: None,
         };
         std::fs::write(
             run.join(STATUS_FILE),

@@ -32,9 +32,9 @@ pub use folder::{
     is_locked, killed_note, read_status, was_killed,
 };
 
-use crate::algo::PolicyUpdate;
+use crate::algo::{Algo, PolicyUpdate};
 use crate::config::{TrainConfig, first_difference, value_of};
-use crate::error::TrainError;
+use crate::error::{RunFolderProblem, TrainError};
 use crate::eval::EvalStats;
 use crate::nn::{PolicyNetwork, ValueNetwork};
 use crate::run::progress::{CsvLogger, numbers, read_column, row};
@@ -177,13 +177,17 @@ pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + S
     config.validate()?;
     if checkpoint::is_checkpoint_name(out_dir) {
         let run_dir = out_dir.parent().and_then(Path::parent).unwrap_or(out_dir);
-        return Err(TrainError::Setup(format!(
-            "{} is a checkpoint folder of the run folder {}: resume the run folder (`critic \
-             --resume {}`), which continues from its latest checkpoint",
-            out_dir.display(),
-            run_dir.display(),
-            run_dir.display()
-        )));
+        return Err(TrainError::run_folder(
+            out_dir,
+            RunFolderProblem::CheckpointFolder,
+            format!(
+                "{} is a checkpoint folder of the run folder {}: resume the run folder (`critic \
+                 --resume {}`), which continues from its latest checkpoint",
+                out_dir.display(),
+                run_dir.display(),
+                run_dir.display()
+            ),
+        ));
     }
     let folder = RunFolder::open(out_dir)?;
     let saved = TrainConfig::load_complete(&out_dir.join(CONFIG_FILE))?;
@@ -200,13 +204,17 @@ pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + S
                 dir.display()
             ),
             None => {
-                return Err(TrainError::Io(format!(
-                    "{}/{} is missing and no checkpoint folder in {} passes its checksums; \
-                     nothing was changed (restore the folder from a copy, or start a new run)",
-                    checkpoint::CHECKPOINTS_DIR,
-                    checkpoint::LATEST_FILE,
-                    out_dir.join(checkpoint::CHECKPOINTS_DIR).display()
-                )));
+                return Err(TrainError::run_folder(
+                    out_dir,
+                    RunFolderProblem::NoIntactCheckpoint,
+                    format!(
+                        "{}/{} is missing and no checkpoint folder in {} passes its checksums; \
+                         nothing was changed (restore the folder from a copy, or start a new run)",
+                        checkpoint::CHECKPOINTS_DIR,
+                        checkpoint::LATEST_FILE,
+                        out_dir.join(checkpoint::CHECKPOINTS_DIR).display()
+                    ),
+                ));
             }
         };
         eprintln!("warning: {note}");
@@ -235,27 +243,35 @@ pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + S
         None => config.clone(),
     };
     if latest.is_none() && out_dir.join(checkpoint::ACTOR_FILE).exists() {
-        return Err(TrainError::Setup(format!(
-            "{} was written by an older critic that saved no resume state (networks at the \
-             top of the folder, no checkpoints/); it cannot be resumed, and is left as it is \
-             (--evaluate still reads it)",
-            out_dir.display()
-        )));
+        return Err(TrainError::run_folder(
+            out_dir,
+            RunFolderProblem::OldFormat,
+            format!(
+                "{} was written by an older critic that saved no resume state (networks at the \
+                 top of the folder, no checkpoints/); it cannot be resumed, and is left as it is \
+                 (--evaluate still reads it)",
+                out_dir.display()
+            ),
+        ));
     }
     let done = latest
         .as_deref()
         .and_then(checkpoint::iteration_of)
         .unwrap_or(0);
     if done >= config.iterations() {
-        return Err(TrainError::Setup(format!(
-            "{} has finished: it trained {} env steps ({done} iterations of {}) for its \
-             total_steps = {}; pass a --total-steps larger than {} to train it further",
-            out_dir.display(),
-            done * saved.batch_size() as u64,
-            saved.batch_size(),
-            saved.total_steps,
-            done * saved.batch_size() as u64
-        )));
+        return Err(TrainError::run_folder(
+            out_dir,
+            RunFolderProblem::Finished,
+            format!(
+                "{} has finished: it trained {} env steps ({done} iterations of {}) for its \
+                 total_steps = {}; pass a --total-steps larger than {} to train it further",
+                out_dir.display(),
+                done * saved.batch_size() as u64,
+                saved.batch_size(),
+                saved.total_steps,
+                done * saved.batch_size() as u64
+            ),
+        ));
     }
     builder.config_mut().clone_from(config);
     let mut trainer = builder.build()?;
@@ -344,22 +360,31 @@ fn check_resume_config(
     asked: &TrainConfig,
 ) -> Result<(), TrainError> {
     if let Some(key) = first_difference(saved, asked, &crate::train::resume_may_change()) {
-        return Err(TrainError::Setup(format!(
+        let message = format!(
             "cannot resume {}: `{key}` differs (the run has {}, this asks for {}); \
              config.toml is the run's identity, so start a new run (another --out) to change it",
             dir.display(),
             value_of(saved, &key),
             value_of(asked, &key)
-        )));
+        );
+        return Err(TrainError::ConfigChanged {
+            path: dir.to_path_buf(),
+            key,
+            message,
+        });
     }
     if asked.total_steps < saved.total_steps {
-        return Err(TrainError::Setup(format!(
-            "cannot resume {} with total_steps = {}: the run's total_steps is {}; a resume can \
-             only extend a run",
-            dir.display(),
-            asked.total_steps,
-            saved.total_steps
-        )));
+        return Err(TrainError::ConfigChanged {
+            path: dir.to_path_buf(),
+            key: "total_steps".into(),
+            message: format!(
+                "cannot resume {} with total_steps = {}: the run's total_steps is {}; a resume \
+                 can only extend a run",
+                dir.display(),
+                asked.total_steps,
+                saved.total_steps
+            ),
+        });
     }
     Ok(())
 }
@@ -507,6 +532,8 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Session<P
             checkpoint_env_steps: env_steps,
             total_steps: self.trainer.config().total_steps,
             notes: self.notes.clone(),
+            policy_steps_per_iteration: matches!(self.trainer.config().algo, Algo::Custom(_))
+                .then(|| self.trainer.policy_steps_per_iteration()),
         })
     }
 

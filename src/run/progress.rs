@@ -78,7 +78,7 @@ impl CsvLogger {
             .write(true)
             .create_new(true)
             .open(path)
-            .map_err(|e| TrainError::Io(format!("cannot create {}: {e}", path.display())))?;
+            .map_err(|e| TrainError::io("create", &path, e))?;
         let mut logger = Self {
             out: BufWriter::new(file),
             path: path.to_path_buf(),
@@ -105,12 +105,15 @@ impl CsvLogger {
                 missing = ",";
             }
             Some(first) => {
-                return Err(TrainError::Io(format!(
-                    "{} has the header `{}`, not critic's columns; it was not written by this \
-                     version of critic",
-                    path.display(),
-                    first.trim_end()
-                )));
+                return Err(TrainError::corrupt(
+                    path,
+                    format!(
+                        "{} has the header `{}`, not critic's columns; it was not written by \
+                         this version of critic",
+                        path.display(),
+                        first.trim_end()
+                    ),
+                ));
             }
         }
         for line in lines {
@@ -131,7 +134,7 @@ impl CsvLogger {
         let file = std::fs::OpenOptions::new()
             .append(true)
             .open(path)
-            .map_err(|e| TrainError::Io(format!("cannot open {}: {e}", path.display())))?;
+            .map_err(|e| TrainError::io("open", &path, e))?;
         Ok((
             Self {
                 out: BufWriter::new(file),
@@ -146,13 +149,13 @@ impl CsvLogger {
         self.out
             .flush()
             .and_then(|_| self.out.get_ref().sync_all())
-            .map_err(|e| TrainError::Io(format!("cannot write {}: {e}", self.path.display())))
+            .map_err(|e| TrainError::io("write", &self.path, e))
     }
 
     fn line(&mut self, line: &str) -> Result<(), TrainError> {
         writeln!(self.out, "{line}")
             .and_then(|_| self.out.flush())
-            .map_err(|e| TrainError::Io(format!("cannot write {}: {e}", self.path.display())))
+            .map_err(|e| TrainError::io("write", &self.path, e))
     }
 
     /// Appends the row of one iteration; `wall_seconds` is the time since the run started.
@@ -215,15 +218,13 @@ pub fn numbers(fields: &[String]) -> Vec<(&'static str, f64)> {
 /// The values of one column of a `progress.csv`, as `(env_steps, value)` for the rows where the
 /// column is measured.
 pub fn read_column(path: &Path, column: &str) -> Result<Vec<(f64, f64)>, TrainError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| TrainError::io("read", &path, e))?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
     let find = |name: &str| {
-        header
-            .iter()
-            .position(|c| *c == name)
-            .ok_or_else(|| TrainError::Io(format!("{} has no column `{name}`", path.display())))
+        header.iter().position(|c| *c == name).ok_or_else(|| {
+            TrainError::corrupt(path, format!("{} has no column `{name}`", path.display()))
+        })
     };
     let (x, y) = (find("env_steps")?, find(column)?);
     Ok(lines
@@ -240,8 +241,7 @@ pub fn read_column(path: &Path, column: &str) -> Result<Vec<(f64, f64)>, TrainEr
 /// runs with the same seed, on the same backend and machine, have in common to the byte (a
 /// resumed run included).
 pub fn comparable_rows(path: &Path) -> Result<Vec<String>, TrainError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", path.display())))?;
+    let text = std::fs::read_to_string(path).map_err(|e| TrainError::io("read", &path, e))?;
     let keep: Vec<usize> = COLUMNS
         .iter()
         .enumerate()

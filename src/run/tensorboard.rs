@@ -284,13 +284,15 @@ fn decode_event(data: &[u8]) -> Option<Event> {
 /// Reads the events of `path`, checking both CRCs of every record. A last record cut short
 /// (a kill mid-write) ends the file; a CRC that does not match is an error.
 pub fn read_events(path: &Path) -> Result<Vec<Event>, TrainError> {
-    let bytes = std::fs::read(path)
-        .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", path.display())))?;
+    let bytes = std::fs::read(path).map_err(|e| TrainError::io("read", &path, e))?;
     let bad = |at: usize, what: &str| {
-        TrainError::Io(format!(
-            "{} is not a valid event file: {what} at byte {at}",
-            path.display()
-        ))
+        TrainError::corrupt(
+            path,
+            format!(
+                "{} is not a valid event file: {what} at byte {at}",
+                path.display()
+            ),
+        )
     };
     let mut events = Vec::new();
     let mut i = 0;
@@ -350,7 +352,7 @@ impl EventWriter {
             .write(true)
             .create_new(true)
             .open(&path)
-            .map_err(|e| TrainError::Io(format!("cannot create {}: {e}", path.display())))?;
+            .map_err(|e| TrainError::io("create", &path, e))?;
         let mut w = Self {
             out: BufWriter::new(file),
             path,
@@ -379,7 +381,7 @@ impl EventWriter {
         let file = std::fs::OpenOptions::new()
             .append(true)
             .open(&path)
-            .map_err(|e| TrainError::Io(format!("cannot open {}: {e}", path.display())))?;
+            .map_err(|e| TrainError::io("open", &path, e))?;
         let mut w = Self {
             out: BufWriter::new(file),
             path,
@@ -402,7 +404,7 @@ impl EventWriter {
     fn record(&mut self, data: &[u8]) -> Result<(), TrainError> {
         self.out
             .write_all(&frame(data))
-            .map_err(|e| TrainError::Io(format!("cannot write {}: {e}", self.path.display())))
+            .map_err(|e| TrainError::io("write", &self.path, e))
     }
 
     /// Writes one event at `step` with the finite `(column, value)` pairs that have a tag,
@@ -416,7 +418,7 @@ impl EventWriter {
         self.record(&encode_event(now(), step as i64, None, &scalars))?;
         self.out
             .flush()
-            .map_err(|e| TrainError::Io(format!("cannot write {}: {e}", self.path.display())))
+            .map_err(|e| TrainError::io("write", &self.path, e))
     }
 
     /// Flushes the events written so far to disk.
@@ -424,7 +426,7 @@ impl EventWriter {
         self.out
             .flush()
             .and_then(|_| self.out.get_ref().sync_all())
-            .map_err(|e| TrainError::Io(format!("cannot write {}: {e}", self.path.display())))
+            .map_err(|e| TrainError::io("write", &self.path, e))
     }
 
     /// The file.

@@ -190,7 +190,7 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
         envs.set_threads(config.env_threads)?;
         let obs_space = envs.observation_space().clone();
         if !matches!(obs_space, Space::Box(_)) {
-            return Err(TrainError::Setup(format!(
+            return Err(TrainError::Unsupported(format!(
                 "env `{}` has observation space {}; critic needs a Box",
                 envs.id(),
                 obs_space.describe()
@@ -204,7 +204,11 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
-            .map_err(|e| TrainError::Setup(format!("cannot start {threads} CPU threads: {e}")))?
+            .map_err(|source| TrainError::Threads {
+                threads,
+                purpose: "",
+                source,
+            })?
             .into();
         // The same number of kernel threads, so that the critic's steps compute exactly what
         // they compute in `pool`.
@@ -215,10 +219,10 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
                     .num_threads(threads)
                     .thread_name(|i| format!("critic-update-{i}"))
                     .build()
-                    .map_err(|e| {
-                        TrainError::Setup(format!(
-                            "cannot start {threads} CPU threads for the critic's steps: {e}"
-                        ))
+                    .map_err(|source| TrainError::Threads {
+                        threads,
+                        purpose: " for the critic's steps",
+                        source,
                     })
             })
             .transpose()?

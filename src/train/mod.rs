@@ -145,6 +145,11 @@ impl Trainer {
 }
 
 impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P, V, U> {
+    /// The policy's gradient steps per iteration ([`PolicyUpdate::policy_steps`]).
+    pub fn policy_steps_per_iteration(&self) -> u64 {
+        self.update.policy_steps(self.config.batch_size())
+    }
+
     /// The run's config.
     pub fn config(&self) -> &TrainConfig {
         &self.config

@@ -32,7 +32,7 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
     ///
     /// Refuses to write non-finite parameters or statistics.
     pub fn save_checkpoint(&self, dir: &Path) -> Result<(), TrainError> {
-        std::fs::create_dir_all(dir).map_err(|e| ckpt::io("create", dir, e))?;
+        std::fs::create_dir_all(dir).map_err(|e| TrainError::io("create", dir, e))?;
         ckpt::write_new(
             &dir.join(ckpt::CONFIG_FILE),
             self.config.to_toml().as_bytes(),
@@ -67,14 +67,14 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
                 .all(|x| x.is_finite())
         });
         if !reward_state_finite {
-            return Err(TrainError::Io(
+            return Err(TrainError::NonFiniteState(
                 "the reward normaliser's returns or statistics are not finite; not writing a \
                  checkpoint"
                     .into(),
             ));
         }
         if state.obs.iter().any(|x| !x.is_finite()) {
-            return Err(TrainError::Io(
+            return Err(TrainError::NonFiniteState(
                 "the current observations are not finite; not writing a checkpoint".into(),
             ));
         }
@@ -108,14 +108,18 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
         if let Some(key) =
             crate::config::first_difference(&saved, &self.config, &resume_may_change())
         {
-            return Err(TrainError::Setup(format!(
-                "the checkpoint {} was saved with another config: `{key}` differs",
-                dir.display()
-            )));
+            return Err(TrainError::ConfigChanged {
+                path: dir.to_path_buf(),
+                message: format!(
+                    "the checkpoint {} was saved with another config: `{key}` differs",
+                    dir.display()
+                ),
+                key,
+            });
         }
         let spaces = ckpt::load_spaces(dir)?;
         if spaces != self.spaces() {
-            return Err(TrainError::Setup(format!(
+            return Err(TrainError::Mismatch(format!(
                 "the checkpoint {} was saved for observation space {} and action space {}, \
                  but the envs have {} and {}",
                 dir.display(),
@@ -127,32 +131,38 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
         }
         let state: TrainerState = ckpt::read_json(&dir.join(ckpt::TRAINER_FILE))?;
         if state.format != TrainerState::FORMAT {
-            return Err(TrainError::Io(format!(
-                "{} has checkpoint format {}; this critic reads format {}",
-                dir.join(ckpt::TRAINER_FILE).display(),
-                state.format,
-                TrainerState::FORMAT
-            )));
+            return Err(TrainError::corrupt(
+                &dir.join(ckpt::TRAINER_FILE),
+                format!(
+                    "{} has checkpoint format {}; this critic reads format {}",
+                    dir.join(ckpt::TRAINER_FILE).display(),
+                    state.format,
+                    TrainerState::FORMAT
+                ),
+            ));
         }
         let batch = self.config.batch_size() as u64;
         let named = ckpt::iteration_of(dir).filter(|_| ckpt::is_checkpoint_name(dir));
         if named.is_some_and(|n| n != state.iteration)
             || state.iteration.checked_mul(batch) != Some(state.env_steps)
         {
-            return Err(TrainError::Io(format!(
-                "{} does not agree with its checkpoint: iteration {} and env_steps {} (a batch \
+            return Err(TrainError::corrupt(
+                &dir.join(ckpt::TRAINER_FILE),
+                format!(
+                    "{} does not agree with its checkpoint: iteration {} and env_steps {} (a batch \
                  is {batch} env steps){}; the file was changed by hand",
-                dir.join(ckpt::TRAINER_FILE).display(),
-                state.iteration,
-                state.env_steps,
-                named.map_or(String::new(), |n| format!(
-                    ", in the folder of iteration {n}"
-                ))
-            )));
+                    dir.join(ckpt::TRAINER_FILE).display(),
+                    state.iteration,
+                    state.env_steps,
+                    named.map_or(String::new(), |n| format!(
+                        ", in the folder of iteration {n}"
+                    ))
+                ),
+            ));
         }
         let n = self.envs.num_envs() * self.envs.obs_dim();
         if state.obs.len() != n || state.recent_returns.len() > RECENT_EPISODES {
-            return Err(TrainError::Io(format!(
+            return Err(TrainError::Mismatch(format!(
                 "{} does not fit this run ({} observation values, expected {n})",
                 dir.join(ckpt::TRAINER_FILE).display(),
                 state.obs.len()
@@ -167,7 +177,7 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
             }
         };
         if !reward_state_fits {
-            return Err(TrainError::Io(format!(
+            return Err(TrainError::Mismatch(format!(
                 "{} does not fit this run: its reward normaliser state is {} but \
                  normalize_rewards is {} for {} envs",
                 dir.join(ckpt::TRAINER_FILE).display(),
@@ -179,13 +189,17 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
                 self.envs.num_envs()
             )));
         }
-        let bad_rng =
-            |e: String| TrainError::Io(format!("{}: {e}", dir.join(ckpt::TRAINER_FILE).display()));
+        let bad_rng = |e: String| {
+            TrainError::corrupt(
+                &dir.join(ckpt::TRAINER_FILE),
+                format!("{}: {e}", dir.join(ckpt::TRAINER_FILE).display()),
+            )
+        };
         let action_rng = state.action_rng.restore().map_err(bad_rng)?;
         let update_rng = state.update_rng.restore().map_err(bad_rng)?;
         let normalizer = ObsNormalizer::load(&dir.join(ckpt::NORMALIZER_FILE))?;
         if normalizer.stats.dim() != self.envs.obs_dim() {
-            return Err(TrainError::Io(format!(
+            return Err(TrainError::Mismatch(format!(
                 "{} has statistics for {} values, the envs observe {}",
                 dir.join(ckpt::NORMALIZER_FILE).display(),
                 normalizer.stats.dim(),
@@ -197,16 +211,19 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
         let load_adam = |file: &str| {
             let path = dir.join(file);
             if !path.is_file() {
-                return Err(TrainError::Io(format!(
-                    "checkpoint file {} does not exist",
-                    path.display()
-                )));
+                return Err(TrainError::corrupt(
+                    &path,
+                    format!("checkpoint file {} does not exist", path.display()),
+                ));
             }
             OptimizerRecord::load(&path).map_err(|e| {
-                TrainError::Io(format!(
-                    "{} is not a valid optimizer state (truncated or corrupt): {e:?}",
-                    path.display()
-                ))
+                TrainError::corrupt(
+                    &path,
+                    format!(
+                        "{} is not a valid optimizer state (truncated or corrupt): {e:?}",
+                        path.display()
+                    ),
+                )
             })
         };
         let (actor_adam, critic_adam) = (
