@@ -53,6 +53,10 @@ cargo build --release --workspace --examples --features "$features"
 for example in custom_env custom_network custom_update; do
   "${CARGO_TARGET_DIR:-target}/release/examples/$example"
 done
+# The API docs build without a warning (broken or private links), with the library's default
+# features and with all of its env and figure features.
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p critic -p critic-envs
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p critic --features plots,gymnasium,mujoco
 # A crate of its own, outside the workspace, takes critic with its default features.
 bash scripts/dependent-test.sh
 # `critic sweep --launcher slurm` against a real one-node Slurm (SKIPPED without root/apt-get).
@@ -79,5 +83,13 @@ grep -q "feature off" <<<"$msg" || { echo "unexpected error: $msg" >&2; exit 1; 
 cargo build --release --no-default-features --features gymnasium "${same_deps[@]}"
 msg=$("$bin" --env Hopper --total-steps 2048 --out "$out/h" 2>&1) || { echo "$msg" >&2; exit 1; }
 grep -q "env Hopper-v5: Gymnasium adapter" <<<"$msg" || { echo "unexpected: $msg" >&2; exit 1; }
+rm -rf "$out"
+# Last, the full binary again (native MuJoCo and Gymnasium, as the test build made it), so that
+# target/release/critic is the one the README's commands use (critic and critic-cli alone are
+# rebuilt).
+cargo build --release "${same_deps[@]}"
+out=$(mktemp -d)
+msg=$("$bin" --env Hopper --total-steps 2048 --out "$out/h" 2>&1) || { echo "$msg" >&2; exit 1; }
+grep -q "env Hopper-v5: native MuJoCo" <<<"$msg" || { echo "not the native build: $msg" >&2; exit 1; }
 rm -rf "$out"
 echo "scripts/test.sh: all checks passed"

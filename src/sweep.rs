@@ -2,7 +2,7 @@
 //! own config, and the manifest (`sweep.json`) that names them.
 //!
 //! This module only plans: it turns a [`Grid`] into [`PlannedRun`]s. `critic sweep` starts
-//! them as processes, and [`crate::results`] reads what they wrote.
+//! them as processes, and `critic::results` (feature `plots`) reads what they wrote.
 
 use std::collections::BTreeMap;
 

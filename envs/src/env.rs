@@ -173,8 +173,8 @@ pub trait Env: Send {
     /// An RGB picture of the current state, for videos: `None` when the env cannot render.
     ///
     /// `CartPole-v1` and `Pendulum-v1` draw themselves in pure Rust; Gymnasium envs render
-    /// when made with [`crate::gymnasium::GymEnv::make_for_render`] (or
-    /// [`crate::make_for_render`]). Rendering never changes the env's dynamics or RNG.
+    /// when made with [`crate::make_for_render`] (or `gymnasium::GymEnv::make_for_render`, with
+    /// the feature `gymnasium`). Rendering never changes the env's dynamics or RNG.
     /// Wrappers forward it.
     fn render(&mut self) -> Result<Option<Frame>, EnvError> {
         Ok(None)

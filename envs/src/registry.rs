@@ -253,7 +253,7 @@ fn make_native_mujoco(id: &str) -> Result<Box<dyn Env>, EnvError> {
 }
 
 /// Makes the env `name` as [`make`] does, but ready to [`Env::render`]: Gymnasium envs are made
-/// with `render_mode="rgb_array"` ([`crate::gymnasium::GymEnv::make_for_render`]), and so are
+/// with `render_mode="rgb_array"` (`gymnasium::GymEnv::make_for_render`), and so are
 /// the MuJoCo tasks (the native MuJoCo envs do not render; their dynamics are Gymnasium's).
 /// Classic and [`register`]ed envs are the same as [`make`]'s (they draw themselves, if they do). Rendering Gymnasium envs
 /// costs time, so train with [`make`] and record videos with this.

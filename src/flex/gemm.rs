@@ -2,9 +2,9 @@
 //!
 //! Flex's matmul allocates its output zeroed, as bytes, which Burn's `Bytes` then copies into
 //! an `f32`-aligned allocation; at the `[2048, 64]` products of a full-batch step the memset
-//! and the copy cost about as much as a tanh pass. [`matmul`] makes the very `gemm` call flex
+//! and the copy cost about as much as a tanh pass. `matmul` makes the very `gemm` call flex
 //! makes (the same shapes, strides, flags and threading rule, so the same bits) into an
-//! uninitialised `Vec<f32>`. [`linear_x_backward`] and [`linear_weight_backward`] are Burn's
+//! uninitialised `Vec<f32>`. `linear_x_backward` and `linear_weight_backward` are Burn's
 //! linear backward steps on it (`g W^T` and `x^T g`, the transposes as strided views), for the
 //! layers of [`super::dense`] and [`super::backprop`]; the tests there compare every gradient
 //! with autodiff's, bit for bit.

@@ -78,7 +78,11 @@ pub fn was_killed(dir: &Path) -> bool {
 /// The sentence that tells a user a run was killed (see [`was_killed`]).
 pub fn killed_note(checkpoint_iteration: u64) -> String {
     format!(
-        "the run's last session was killed without a chance to save (status.json said          `running` but no process held the run's lock): a SIGKILL such as the kernel's          out-of-memory killer's (`dmesg | grep -i oom` tells), a `kill -9` or a power cut;          the iterations after its latest checkpoint (iteration {checkpoint_iteration}) are          trained again"
+        "the run's last session was killed without a chance to save (status.json said \
+         `running` but no process held the run's lock): a SIGKILL such as the kernel's \
+         out-of-memory killer's (`dmesg | grep -i oom` tells), a `kill -9` or a power cut; \
+         the iterations after its latest checkpoint (iteration {checkpoint_iteration}) are \
+         trained again"
     )
 }
 

@@ -28,7 +28,7 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
 
     /// Writes a complete checkpoint (see [`crate::run::checkpoint`] for its files) into `dir`,
     /// which must not exist yet or be empty; every file is fsynced. For crash-safe checkpoints
-    /// inside a run folder, [`crate::run`] wraps this in [`crate::run::checkpoint::commit`].
+    /// inside a run folder, [`crate::run()`] wraps this in [`crate::run::checkpoint::commit`].
     ///
     /// Refuses to write non-finite parameters or statistics.
     pub fn save_checkpoint(&self, dir: &Path) -> Result<(), TrainError> {
