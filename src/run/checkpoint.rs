@@ -69,7 +69,7 @@ pub struct Spaces {
 
 /// The position of a ChaCha RNG: its seed, stream and word position, which restore it exactly.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct RngState {
+pub(crate) struct RngState {
     /// The 32-byte seed, hex.
     pub seed: String,
     /// The stream.
@@ -133,6 +133,7 @@ pub(crate) fn fsync_dir(dir: &Path) -> Result<(), TrainError> {
         .map_err(|e| TrainError::io("sync", dir, e))
 }
 
+#[doc(hidden)]
 /// [`critic_envs::write_atomically`] (durable and atomic), with critic's error.
 pub fn write_durably(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
     critic_envs::write_atomically(path, bytes).map_err(|e| TrainError::io("write", path, e))
@@ -180,7 +181,7 @@ pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, 
 }
 
 /// Whether every parameter of `module` is finite.
-pub fn all_finite<M: Module>(module: &M) -> bool {
+pub(crate) fn all_finite<M: Module>(module: &M) -> bool {
     struct Check(bool);
     impl ModuleVisitor for Check {
         fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
@@ -251,7 +252,7 @@ pub(crate) fn save_optimizer(record: OptimizerRecord, path: &Path) -> Result<(),
 }
 
 /// Writes `spaces.json` into a new checkpoint folder.
-pub fn save_spaces(dir: &Path, spaces: &Spaces) -> Result<(), TrainError> {
+pub(crate) fn save_spaces(dir: &Path, spaces: &Spaces) -> Result<(), TrainError> {
     write_json(&dir.join(SPACES_FILE), spaces)
 }
 
@@ -347,7 +348,7 @@ fn named_latest(run_dir: &Path) -> Result<Option<PathBuf>, TrainError> {
 /// [`crate::run::checksums`]), for a run folder whose `checkpoints/latest` is missing (deleted by
 /// hand, or lost with a disk's cache): a folder is renamed into place only once complete, so
 /// the newest one that verifies is the run's latest.
-pub fn newest_complete(run_dir: &Path) -> Option<PathBuf> {
+pub(crate) fn newest_complete(run_dir: &Path) -> Option<PathBuf> {
     checkpoint_folders(run_dir)
         .into_iter()
         .rev()
@@ -355,7 +356,7 @@ pub fn newest_complete(run_dir: &Path) -> Option<PathBuf> {
 }
 
 /// Whether the run folder `run_dir` has checkpoint folders but no `checkpoints/latest`.
-pub fn latest_is_missing(run_dir: &Path) -> bool {
+pub(crate) fn latest_is_missing(run_dir: &Path) -> bool {
     !run_dir.join(CHECKPOINTS_DIR).join(LATEST_FILE).exists()
         && !checkpoint_folders(run_dir).is_empty()
 }
@@ -382,7 +383,7 @@ pub fn iteration_of(checkpoint: &Path) -> Option<u64> {
 
 /// Whether `dir` is named as a run folder's checkpoints are: eight or more digits in a
 /// `checkpoints/` folder.
-pub fn is_checkpoint_name(dir: &Path) -> bool {
+pub(crate) fn is_checkpoint_name(dir: &Path) -> bool {
     let name = dir.file_name().and_then(|n| n.to_str()).unwrap_or("");
     let parent = dir
         .parent()
@@ -394,7 +395,7 @@ pub fn is_checkpoint_name(dir: &Path) -> bool {
 /// Writes a checkpoint for `iteration` into the run folder `run_dir` with `write` (which fills
 /// the empty folder it is given), then makes it the current one, crash-safely (see the module
 /// docs), and removes older checkpoints. On any error, the current checkpoint stays as it was.
-pub fn commit(
+pub(crate) fn commit(
     run_dir: &Path,
     iteration: u64,
     write: impl FnOnce(&Path) -> Result<(), TrainError>,
@@ -432,7 +433,7 @@ pub fn commit(
 /// Removes the checkpoint folders of `run_dir` older than `keep` and the leftovers of
 /// interrupted writes; a complete checkpoint newer than `keep` is never removed. Best effort:
 /// a leftover costs disk space, never correctness.
-pub fn remove_stale(run_dir: &Path, keep: &Path) {
+pub(crate) fn remove_stale(run_dir: &Path, keep: &Path) {
     let root = run_dir.join(CHECKPOINTS_DIR);
     let Ok(entries) = std::fs::read_dir(&root) else {
         return;

@@ -76,7 +76,7 @@ pub fn was_killed(dir: &Path) -> bool {
 }
 
 /// The sentence that tells a user a run was killed (see [`was_killed`]).
-pub fn killed_note(checkpoint_iteration: u64) -> String {
+pub(crate) fn killed_note(checkpoint_iteration: u64) -> String {
     format!(
         "the run's last session was killed without a chance to save (status.json said \
          `running` but no process held the run's lock): a SIGKILL such as the kernel's \
@@ -232,6 +232,7 @@ fn remove_leftover_temporaries(dir: &Path) {
 /// run holds it far longer and is still refused.
 const LOCK_GRACE: std::time::Duration = std::time::Duration::from_secs(2);
 
+#[doc(hidden)]
 /// The lock of a folder (its [`LOCK_FILE`], `flock`ed) for as long as this value lives, and
 /// however the process ends: a run folder's ([`RunFolder`]) or a sweep folder's. The file
 /// names its holder, `PID on HOST`, for the message a second process gets.

@@ -27,9 +27,10 @@ use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+pub(crate) use folder::killed_note;
 pub use folder::{
     FolderLock, LOCK_FILE, RunFolder, RunState, RunStatus, STATUS_FILE, create_fresh_run_dir,
-    is_locked, killed_note, read_status, was_killed,
+    is_locked, read_status, was_killed,
 };
 
 use crate::algo::{Algo, PolicyUpdate};
@@ -328,6 +329,7 @@ pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + S
     session.train(stop, on_iteration)
 }
 
+#[doc(hidden)]
 /// The env a resume of the run in `out_dir` with `config` trains on: `config.env`, or
 /// `gym:TASK` for a run trained when `config.env` meant Gymnasium's env (see
 /// [`resume`]); `None` when the folder has no checkpoint yet (then it is `config.env`).

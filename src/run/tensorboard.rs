@@ -63,7 +63,7 @@ pub fn tag_of(column: &str) -> Option<&'static str> {
 pub use crate::run::crc32c::crc32c;
 
 /// TFRecord's masked CRC.
-pub fn masked_crc(bytes: &[u8]) -> u32 {
+pub(crate) fn masked_crc(bytes: &[u8]) -> u32 {
     let c = crc32c(bytes);
     c.rotate_right(15).wrapping_add(0xa282_ead8)
 }
