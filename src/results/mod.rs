@@ -38,6 +38,10 @@ pub const IGNORED_KEYS: [&str; 11] = [
     "eval_max_episode_steps",
 ];
 
+/// A run's `progress.csv` compressed with gzip, as committed under `docs/results` (read when the
+/// folder has no `progress.csv`).
+pub const PROGRESS_GZ_FILE: &str = "progress.csv.gz";
+
 /// One run folder's config and `progress.csv`.
 #[derive(Clone, Debug)]
 pub struct RunData {
@@ -50,13 +54,12 @@ pub struct RunData {
 }
 
 impl RunData {
-    /// Reads a run folder's `config.toml` and `progress.csv`.
+    /// Reads a run folder's `config.toml` and `progress.csv` (or, without it,
+    /// [`PROGRESS_GZ_FILE`]).
     pub fn load(dir: &Path) -> Result<Self, TrainError> {
         let config = TrainConfig::load(&dir.join(CONFIG_FILE))
             .map_err(|e| TrainError::Io(format!("{} is not a run folder: {e}", dir.display())))?;
-        let csv = dir.join(PROGRESS_FILE);
-        let text = std::fs::read_to_string(&csv)
-            .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", csv.display())))?;
+        let text = read_progress(dir)?;
         Ok(Self::from_csv(dir, config, &text))
     }
 
@@ -115,9 +118,30 @@ impl RunData {
     }
 }
 
+/// The text of `dir`'s `progress.csv`, or of its [`PROGRESS_GZ_FILE`] when it has none.
+fn read_progress(dir: &Path) -> Result<String, TrainError> {
+    let csv = dir.join(PROGRESS_FILE);
+    let gz = dir.join(PROGRESS_GZ_FILE);
+    if csv.is_file() || !gz.is_file() {
+        return std::fs::read_to_string(&csv)
+            .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", csv.display())));
+    }
+    let file = std::fs::File::open(&gz)
+        .map_err(|e| TrainError::Io(format!("cannot read {}: {e}", gz.display())))?;
+    let mut text = String::new();
+    std::io::Read::read_to_string(&mut flate2::read::MultiGzDecoder::new(file), &mut text)
+        .map_err(|e| {
+            TrainError::Io(format!(
+                "cannot read {}: {e} (is it a gzip file? `gzip -t` checks it)",
+                gz.display()
+            ))
+        })?;
+    Ok(text)
+}
+
 /// The runs under `paths`: a sweep folder gives the runs of its manifest, a run folder gives
 /// itself, and any other folder the run folders found below it (four levels deep at most).
-/// Runs without a `progress.csv` yet are left out.
+/// Runs without a `progress.csv` (or [`PROGRESS_GZ_FILE`]) yet are left out.
 pub fn collect_runs(paths: &[PathBuf]) -> Result<Vec<RunData>, TrainError> {
     let mut dirs = Vec::new();
     for path in paths {
@@ -130,7 +154,7 @@ pub fn collect_runs(paths: &[PathBuf]) -> Result<Vec<RunData>, TrainError> {
         let found = run_dirs(path, 4)?;
         if found.is_empty() {
             return Err(TrainError::Io(format!(
-                "{} holds no runs (no {MANIFEST_FILE}, and no folder with {CONFIG_FILE} and {PROGRESS_FILE})",
+                "{} holds no runs (no {MANIFEST_FILE}, and no folder with {CONFIG_FILE} and {PROGRESS_FILE} or {PROGRESS_GZ_FILE})",
                 path.display()
             )));
         }
@@ -144,7 +168,8 @@ pub fn collect_runs(paths: &[PathBuf]) -> Result<Vec<RunData>, TrainError> {
 }
 
 fn is_run_dir(dir: &Path) -> bool {
-    dir.join(CONFIG_FILE).is_file() && dir.join(PROGRESS_FILE).is_file()
+    dir.join(CONFIG_FILE).is_file()
+        && (dir.join(PROGRESS_FILE).is_file() || dir.join(PROGRESS_GZ_FILE).is_file())
 }
 
 fn run_dirs(dir: &Path, depth: usize) -> Result<Vec<PathBuf>, TrainError> {
