@@ -42,6 +42,9 @@ pub struct Panel {
     pub log_x: bool,
     /// Draw y on a log10 scale (points at y <= 0 are left out).
     pub log_y: bool,
+    /// Draw a dot at each point of each line (for lines of a few points), and leave a margin
+    /// on the x axis so that the first and last dots show whole.
+    pub markers: bool,
 }
 
 /// A grid of panels under one title.
@@ -238,6 +241,10 @@ fn draw_panel<DB: DrawingBackend>(
     if x1 - x0 < 1e-12 {
         (x0, x1) = (x0 - 0.5, x1 + 0.5);
     }
+    if panel.markers {
+        let margin = (x1 - x0) * 0.04;
+        (x0, x1) = (x0 - margin, x1 + margin);
+    }
     if y1 - y0 < 1e-12 {
         (y0, y1) = (y0 - 0.5, y1 + 0.5);
     }
@@ -290,6 +297,9 @@ fn draw_panel<DB: DrawingBackend>(
                 outline,
                 color.mix(0.18).filled(),
             )))?;
+        }
+        if panel.markers {
+            chart.draw_series(line.iter().map(|&p| Circle::new(p, 4, color.filled())))?;
         }
         let series =
             chart.draw_series(LineSeries::new(line.iter().copied(), color.stroke_width(2)))?;

@@ -141,6 +141,7 @@ pub fn figures(runs: &[RunData], groups: &[Group]) -> Vec<(&'static str, Figure)
                         curves,
                         log_x: spec.x == X::PolicySteps,
                         log_y: quantity.log_y,
+                        markers: false,
                     });
                 }
             }

@@ -8,12 +8,14 @@
 
 mod aggregate;
 mod figures;
+mod lr_study;
 mod summary;
 
 use std::path::{Path, PathBuf};
 
 pub use aggregate::{Band, aggregate, first_at_or_after, mean_std, value_at};
 pub use figures::{figure_names, figures};
+pub use lr_study::{LR_FIGURE, LrLine, LrPoint, lr_figure, lr_lines};
 pub use summary::summary_markdown;
 
 use crate::checkpoint::CONFIG_FILE;
@@ -108,6 +110,11 @@ impl RunData {
             .into_iter()
             .map(|(i, y)| (i * per, y))
             .collect()
+    }
+
+    /// The last measured value of `column` (a run's final evaluation for `eval_return`).
+    pub fn last_value(&self, column: &str) -> Option<f64> {
+        self.series("env_steps", column).last().map(|p| p.1)
     }
 
     /// Env steps of the last row (0 without rows).
@@ -232,10 +239,10 @@ pub fn envs_of(groups: &[Group]) -> Vec<&str> {
 }
 
 /// A config as sorted dotted keys and TOML values, without [`IGNORED_KEYS`].
-type Identity = Vec<(String, String)>;
+pub(super) type Identity = Vec<(String, String)>;
 
 /// The config as dotted keys and TOML values, without [`IGNORED_KEYS`].
-fn identity(config: &TrainConfig) -> Identity {
+pub(super) fn identity(config: &TrainConfig) -> Identity {
     fn flatten(v: &toml::Value, path: String, out: &mut Vec<(String, String)>) {
         match v {
             toml::Value::Table(t) => {
@@ -262,8 +269,30 @@ fn identity(config: &TrainConfig) -> Identity {
     out
 }
 
+/// The label of the setting `id` of the algorithm called `name`, among `others` of that
+/// algorithm on one env: the name, then each key whose value differs among them, as
+/// `epochs=1`; a `policy_lr` and `value_lr` of the same value are written once, as `lr=0.001`.
+pub(super) fn label(name: String, id: &Identity, others: &[&Identity]) -> String {
+    let differing: Vec<(&str, &str)> = id
+        .iter()
+        .filter(|kv| others.iter().any(|other| !other.contains(kv)))
+        .map(|(k, v)| (k.strip_prefix("algo.").unwrap_or(k), v.as_str()))
+        .collect();
+    let value = |key: &str| differing.iter().find(|(k, _)| *k == key).map(|kv| kv.1);
+    let tied_lr = value("policy_lr").filter(|lr| value("value_lr") == Some(*lr));
+    let words = differing.iter().filter_map(|&(k, v)| match (k, tied_lr) {
+        ("policy_lr", Some(lr)) => Some(format!("lr={lr}")),
+        ("value_lr", Some(_)) => None,
+        _ => Some(format!("{k}={v}")),
+    });
+    std::iter::once(name)
+        .chain(words)
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// Sorts settings as the paper does: VPG by K, then PPO, then rules of your own, then by label.
-fn setting_order(config: &TrainConfig) -> (u8, usize) {
+pub(super) fn setting_order(config: &TrainConfig) -> (u8, usize) {
     match &config.algo {
         crate::Algo::Vpg(v) => (0, v.value_steps),
         crate::Algo::Ppo(_) => (1, 0),
@@ -297,20 +326,12 @@ pub fn group_runs(runs: &[RunData]) -> Vec<Group> {
                 let config = &runs[members[0]].config;
                 let name = config.algo.display_name();
                 // Keys whose value differs among this algorithm's settings on this env.
-                let same_algo: Vec<&&Identity> = settings
+                let same_algo: Vec<&Identity> = settings
                     .iter()
                     .filter(|(_, m)| runs[m[0]].config.algo.display_name() == name)
-                    .map(|(other, _)| other)
+                    .map(|(other, _)| *other)
                     .collect();
-                let differing: Vec<String> = id
-                    .iter()
-                    .filter(|kv| same_algo.iter().any(|other| !other.contains(kv)))
-                    .map(|(k, v)| format!("{}={v}", k.strip_prefix("algo.").unwrap_or(k)))
-                    .collect();
-                let label = std::iter::once(name)
-                    .chain(differing)
-                    .collect::<Vec<_>>()
-                    .join(" ");
+                let label = label(name, id, &same_algo);
                 let mut members = members.clone();
                 members.sort_by_key(|&i| runs[i].config.seed);
                 (
@@ -331,7 +352,9 @@ pub fn group_runs(runs: &[RunData]) -> Vec<Group> {
 
 /// Draws every figure of [`figure_names`] (PNG and SVG) and writes `summary.md` into `out`, for
 /// `runs`; the table reports evaluations at the budget and at each of `step_counts` that a run
-/// reached. Returns the files written.
+/// reached. Where the runs hold a learning-rate study ([`lr_lines`]), it also draws
+/// [`LR_FIGURE`], and the other figures show each of its lines at its preset's learning rate
+/// only ([`lr_study::curve_runs`]). Returns the files written.
 pub fn write_report(
     runs: &[RunData],
     out: &Path,
@@ -340,8 +363,13 @@ pub fn write_report(
     std::fs::create_dir_all(out)
         .map_err(|e| TrainError::Io(format!("cannot create {}: {e}", out.display())))?;
     let groups = group_runs(runs);
+    let lines = lr_lines(runs);
+    let mut drawn = figures_of(runs, &lines);
+    if !lines.is_empty() {
+        drawn.push((LR_FIGURE.0, lr_figure(runs, &lines)));
+    }
     let mut written = Vec::new();
-    for (name, figure) in figures(runs, &groups) {
+    for (name, figure) in drawn {
         figure.write(out, name)?;
         written.push(out.join(format!("{name}.png")));
         written.push(out.join(format!("{name}.svg")));
@@ -353,6 +381,19 @@ pub fn write_report(
     )?;
     written.push(summary);
     Ok(written)
+}
+
+/// The figures of [`figures`] for `runs`, less the runs of `lines` that
+/// [`lr_study::curve_runs`] leaves out.
+fn figures_of(runs: &[RunData], lines: &[LrLine]) -> Vec<(&'static str, crate::plot::Figure)> {
+    if lines.is_empty() {
+        return figures(runs, &group_runs(runs));
+    }
+    let kept: Vec<RunData> = lr_study::curve_runs(runs, lines)
+        .into_iter()
+        .map(|i| runs[i].clone())
+        .collect();
+    figures(&kept, &group_runs(&kept))
 }
 
 #[cfg(test)]

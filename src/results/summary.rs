@@ -1,10 +1,11 @@
 //! `summary.md`: final evaluation returns, mean +- std over seeds, in the layout of the paper's
-//! table (a row per setting, a column per env).
+//! table (a row per setting, a column per env), with the paper's own numbers beside critic's
+//! (`paper.rs`) and the learning-rate study's table (`lr_study.rs`) where the runs have them.
 
 use super::{Group, RunData, envs_of, first_at_or_after, mean_std};
 
 /// `mean +- std (n)` of `values`, or `-` for none.
-fn cell(values: &[f64]) -> String {
+pub(super) fn cell(values: &[f64]) -> String {
     if values.is_empty() {
         return "-".into();
     }
@@ -13,7 +14,7 @@ fn cell(values: &[f64]) -> String {
 }
 
 /// Steps as `1M`, `2.5M`, `200k`, or the number.
-fn steps(s: u64) -> String {
+pub(super) fn steps(s: u64) -> String {
     match s {
         s if s >= 1_000_000 && s % 100_000 == 0 => format!("{}M", s as f64 / 1e6),
         s if s >= 1_000 && s % 1_000 == 0 => format!("{}k", s / 1_000),
@@ -58,8 +59,10 @@ fn table(
 }
 
 /// The text of `summary.md` for `groups` of `runs`: evaluation return at each run's end and at
-/// each of `step_counts` (the first evaluation at or after it) that some run reached, the
-/// value-estimation error at the end, and the list of runs.
+/// each of `step_counts` (the first evaluation at or after it) that some run reached, beside
+/// the paper's table where runs of its settings reached its budgets, by learning rate where the
+/// runs hold a learning-rate study, the value-estimation error at the end, and the list of
+/// runs.
 pub fn summary_markdown(runs: &[RunData], groups: &[Group], step_counts: &[u64]) -> String {
     let envs = envs_of(groups);
     let last = |r: &RunData, column: &str| r.series("env_steps", column).last().map(|p| p.1);
@@ -108,6 +111,7 @@ pub fn summary_markdown(runs: &[RunData], groups: &[Group], step_counts: &[u64])
             ));
         }
     }
+    out.push_str(&super::lr_study::lr_markdown(runs, &super::lr_lines(runs)));
     out.push_str(
         "\n## Value-estimation error at the end\n\n\
          η(s0) = discounted return − V(s0) of the last evaluation's episodes; it should shrink \
