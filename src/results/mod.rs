@@ -9,6 +9,7 @@
 mod aggregate;
 mod figures;
 mod lr_study;
+mod paper;
 mod summary;
 
 use std::path::{Path, PathBuf};
@@ -16,6 +17,7 @@ use std::path::{Path, PathBuf};
 pub use aggregate::{Band, aggregate, first_at_or_after, mean_std, value_at};
 pub use figures::{figure_names, figures};
 pub use lr_study::{LR_FIGURE, LrLine, LrPoint, lr_figure, lr_lines};
+pub use paper::{PAPER_ENVS, paper_row};
 pub use summary::summary_markdown;
 
 use crate::checkpoint::CONFIG_FILE;

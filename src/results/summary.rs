@@ -111,6 +111,7 @@ pub fn summary_markdown(runs: &[RunData], groups: &[Group], step_counts: &[u64])
             ));
         }
     }
+    out.push_str(&super::paper::paper_markdown(runs, step_counts));
     out.push_str(&super::lr_study::lr_markdown(runs, &super::lr_lines(runs)));
     out.push_str(
         "\n## Value-estimation error at the end\n\n\
