@@ -40,6 +40,8 @@ fi
 # fault-injection: the crash-safety tests kill runs at exact points (src/fault.rs).
 features="ndarray,wgpu,fault-injection"
 cargo test --release --workspace --features "$features"
+# The committed results regenerate from their committed runs, byte for byte (only plotting).
+bash scripts/check-results.sh
 # Without the default features too, so that the code without Python and without the other
 # backends is type-checked as well.
 DOCS_RS=1 cargo check --release -p critic-cli --no-default-features --features cuda
