@@ -303,9 +303,31 @@ pub(super) fn setting_order(config: &TrainConfig) -> (u8, usize) {
 }
 
 /// Groups `runs` by env and setting (see the module's doc). Envs keep the order in which they
-/// first appear; within an env, settings are ordered VPG by K, then PPO.
+/// first appear; within an env, settings are ordered VPG by K, then PPO. Where one setting has
+/// the same seed at two budgets, each budget is a setting of its own (`PPO total_steps=1000000`).
 pub fn group_runs(runs: &[RunData]) -> Vec<Group> {
-    let ids: Vec<Identity> = runs.iter().map(|r| identity(&r.config)).collect();
+    let mut ids: Vec<Identity> = runs.iter().map(|r| identity(&r.config)).collect();
+    // Two runs of one setting with the same seed at two budgets are one run trained twice (a
+    // 1M study plotted beside a 5M sweep): that setting's budgets become settings of their own.
+    let same_setting =
+        |i: usize, j: usize| runs[i].env_id() == runs[j].env_id() && ids[i] == ids[j];
+    let split: Vec<bool> = (0..runs.len())
+        .map(|i| {
+            let setting: Vec<&TrainConfig> = (0..runs.len())
+                .filter(|&j| same_setting(i, j))
+                .map(|j| &runs[j].config)
+                .collect();
+            setting.iter().any(|a| {
+                setting
+                    .iter()
+                    .any(|b| a.seed == b.seed && a.total_steps != b.total_steps)
+            })
+        })
+        .collect();
+    for (i, id) in ids.iter_mut().enumerate().filter(|(i, _)| split[*i]) {
+        id.push(("total_steps".into(), runs[i].config.total_steps.to_string()));
+        id.sort();
+    }
     let mut envs: Vec<String> = Vec::new();
     for r in runs {
         if !envs.contains(&r.env_id()) {
@@ -445,6 +467,32 @@ mod tests {
                 ("Hopper-v5", "PPO epochs=1", vec![3]),
                 ("Hopper-v5", "PPO epochs=10", vec![4, 0]),
                 ("Walker2d-v5", "VPG-50", vec![6]),
+            ]
+        );
+    }
+
+    #[test]
+    fn a_seed_at_two_budgets_keeps_the_budgets_apart() {
+        let vpg = Algo::Vpg(Vpg { value_steps: 50 });
+        let ppo = Algo::Ppo(Ppo::default());
+        let runs = vec![
+            run("Hopper", vpg.clone(), 1, |c| c.total_steps = 1_000_000),
+            run("Hopper", vpg.clone(), 1, |c| c.total_steps = 5_000_000),
+            run("Hopper", vpg.clone(), 2, |c| c.total_steps = 1_000_000),
+            // Other seeds at other budgets still make one setting.
+            run("Hopper", ppo.clone(), 1, |c| c.total_steps = 1_000_000),
+            run("Hopper", ppo, 2, |c| c.total_steps = 5_000_000),
+        ];
+        let got: Vec<(String, Vec<usize>)> = group_runs(&runs)
+            .into_iter()
+            .map(|g| (g.label, g.runs))
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                ("VPG-50 total_steps=1000000".to_string(), vec![0, 2]),
+                ("VPG-50 total_steps=5000000".to_string(), vec![1]),
+                ("PPO".to_string(), vec![3, 4]),
             ]
         );
     }

@@ -74,18 +74,21 @@ pub fn paper_row(config: &TrainConfig) -> Option<usize> {
         .position(|(algo, lambda, _)| *algo == display && *lambda == config.gae_lambda)
 }
 
-/// The summary's section beside the paper: for each of [`PAPER_ENVS`] that a run of a paper
+/// The summary's section beside the paper: for each of [`PAPER_ENVS`] that runs of a paper
 /// setting ([`paper_row`]) trained to the paper's budget on, a table of the paper's rows with
-/// critic's evaluation return at each of `step_counts` below the budget and at the budget (the
-/// first evaluation at or after it), then the paper's. Empty when no env has one.
+/// those runs' evaluation return at each of `step_counts` below the budget and at the budget
+/// (the first evaluation at or after it), then the paper's. Runs that stopped short of the
+/// budget are left out of it. Empty when no env has one.
 pub(super) fn paper_markdown(runs: &[RunData], step_counts: &[u64]) -> String {
     let rows: Vec<Option<usize>> = runs.iter().map(|r| paper_row(&r.config)).collect();
     let mut tables = String::new();
     for (e, &(env, budget)) in PAPER_ENVS.iter().enumerate() {
+        // The runs trained to the paper's budget, each reported at every step count.
         let on_env: Vec<usize> = (0..runs.len())
             .filter(|&i| rows[i].is_some() && runs[i].env_id() == env)
+            .filter(|&i| runs[i].env_steps() >= budget as f64)
             .collect();
-        if !on_env.iter().any(|&i| runs[i].env_steps() >= budget as f64) {
+        if on_env.is_empty() {
             continue;
         }
         let mut at: Vec<u64> = step_counts
@@ -136,10 +139,10 @@ pub(super) fn paper_markdown(runs: &[RunData], step_counts: &[u64]) -> String {
          The paper's table (Wang et al., ICML 2025; PAPER.md): the return after 5M env steps on \
          Hopper and Walker2d and after 10M on HalfCheetah, mean ± std over {PAPER_SEEDS} seeds, \
          on MuJoCo's -v3 envs. Beside it, critic's runs of the same settings (VPG-100 or PPO, \
-         the preset's other hyperparameters, GAE λ 0.95 or 1.0) on the -v5 envs: the first \
-         evaluation at or after each step count, mean ± std over seeds (number of seeds); `-` \
-         where no such run reached it. An env has a table once one of its runs reached the \
-         paper's budget.\n{tables}"
+         the preset's other hyperparameters, GAE λ 0.95 or 1.0) on the -v5 envs that trained \
+         to the paper's budget: their first evaluation at or after each step count, mean ± std \
+         over seeds (number of seeds); `-` where there is none. An env has a table once one \
+         such run reached the budget.\n{tables}"
     )
 }
 
@@ -228,6 +231,8 @@ mod tests {
                 &[(5_001_216, 9.0)],
             ),
             run(ppo, "Walker2d", 0.95, 1, &[(1_001_472, 5.0)]),
+            // A run of a paper setting that stopped at 1M: not part of the table.
+            run(vpg100.clone(), "Hopper", 0.95, 3, &[(1_001_472, 9999.0)]),
         ];
         let md = paper_markdown(&runs, &[1_000_000, 5_000_000]);
         assert!(md.contains("## Beside the paper"), "{md}");
