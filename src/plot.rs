@@ -271,7 +271,12 @@ fn draw_panel<DB: DrawingBackend>(
         .configure_mesh()
         .x_desc(panel.x_label.as_str())
         .y_desc(panel.y_label.as_str())
-        .x_labels(if x_powers { 20 } else { 6 })
+        // A panel with markers labels the x of each dot instead (below).
+        .x_labels(match (panel.markers, x_powers) {
+            (true, _) => 0,
+            (false, true) => 20,
+            (false, false) => 6,
+        })
         .y_labels(if y_powers { 20 } else { 6 })
         .x_label_formatter(&x_fmt)
         .y_label_formatter(&y_fmt)
@@ -308,6 +313,27 @@ fn draw_panel<DB: DrawingBackend>(
             series.label(curve.label.as_str()).legend(move |(x, y)| {
                 PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
             });
+        }
+    }
+    if panel.markers {
+        // Each dot's x, under the axis where a tick label goes: a few learning rates, say.
+        let mut ticks: Vec<f64> = lines.iter().flatten().map(|p| p.0).collect();
+        ticks.sort_by(f64::total_cmp);
+        ticks.dedup();
+        let base = area.get_base_pixel();
+        let style = TextStyle::from(("sans-serif", 12).into_font()).pos(
+            plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Center,
+                plotters::style::text_anchor::VPos::Top,
+            ),
+        );
+        for t in ticks {
+            let (x, y) = chart.backend_coord(&(t, y0 - pad));
+            area.draw(&Text::new(
+                tick_label(t, panel.log_x),
+                (x - base.0, y - base.1 + 6),
+                style.clone(),
+            ))?;
         }
     }
     if labelled {
@@ -400,6 +426,37 @@ mod tests {
         }];
         f.panels[0].curves[1].label = "PPO (3 seeds)".into();
         assert_eq!(f.labels(), vec!["VPG-50", "PPO"]);
+    }
+
+    #[test]
+    fn a_panel_with_markers_dots_and_labels_each_point() {
+        let panel = Panel {
+            title: "Hopper-v5".into(),
+            curves: vec![Curve {
+                label: "VPG-50".into(),
+                points: vec![(1e-4, 1.0), (3e-4, 2.0), (3e-3, 0.5)],
+                band: Vec::new(),
+            }],
+            log_x: true,
+            markers: true,
+            ..Panel::default()
+        };
+        let figure = Figure {
+            title: "lr".into(),
+            columns: 1,
+            panels: vec![panel],
+        };
+        let svg = figure.to_svg().unwrap();
+        assert_eq!(svg.matches("<circle").count(), 3, "{svg}");
+        for label in ["1.0e-4", "3.0e-4", "3.0e-3"] {
+            assert!(svg.contains(label), "no x label {label}");
+        }
+        // Without markers: no dots, and the log axis labels powers of ten only.
+        let mut plain = figure.clone();
+        plain.panels[0].markers = false;
+        let svg = plain.to_svg().unwrap();
+        assert_eq!(svg.matches("<circle").count(), 0);
+        assert!(!svg.contains("3.0e-4"));
     }
 
     #[test]
