@@ -8,12 +8,16 @@
 
 mod aggregate;
 mod figures;
+mod lr_study;
+mod paper;
 mod summary;
 
 use std::path::{Path, PathBuf};
 
 pub use aggregate::{Band, aggregate, first_at_or_after, mean_std, value_at};
 pub use figures::{figure_names, figures};
+pub use lr_study::{LR_FIGURE, LrLine, LrPoint, lr_figure, lr_lines};
+pub use paper::{PAPER_ENVS, paper_row};
 pub use summary::summary_markdown;
 
 use crate::config::TrainConfig;
@@ -38,6 +42,10 @@ pub const IGNORED_KEYS: [&str; 11] = [
     "eval_max_episode_steps",
 ];
 
+/// A run's `progress.csv` compressed with gzip, as committed under `docs/results` (read when the
+/// folder has no `progress.csv`).
+pub const PROGRESS_GZ_FILE: &str = "progress.csv.gz";
+
 /// One run folder's config and `progress.csv`.
 #[derive(Clone, Debug)]
 pub struct RunData {
@@ -61,7 +69,8 @@ impl RunData {
         }
     }
 
-    /// Reads a run folder's `config.toml` and `progress.csv`.
+    /// Reads a run folder's `config.toml` and `progress.csv` (or, without it,
+    /// [`PROGRESS_GZ_FILE`]).
     pub fn load(dir: &Path) -> Result<Self, TrainError> {
         let config = TrainConfig::load(&dir.join(CONFIG_FILE)).map_err(|e| {
             TrainError::run_folder(
@@ -70,8 +79,7 @@ impl RunData {
                 format!("{} is not a run folder: {e}", dir.display()),
             )
         })?;
-        let csv = dir.join(PROGRESS_FILE);
-        let text = std::fs::read_to_string(&csv).map_err(|e| TrainError::io("read", &csv, e))?;
+        let text = read_progress(dir)?;
         Ok(Self::from_csv(dir, config, &text))
     }
 
@@ -122,6 +130,11 @@ impl RunData {
             .collect()
     }
 
+    /// The last measured value of `column` (a run's final evaluation for `eval_return`).
+    pub fn last_value(&self, column: &str) -> Option<f64> {
+        self.series("env_steps", column).last().map(|p| p.1)
+    }
+
     /// Env steps of the last row (0 without rows).
     pub fn env_steps(&self) -> f64 {
         self.series("env_steps", "env_steps")
@@ -130,9 +143,31 @@ impl RunData {
     }
 }
 
+/// The text of `dir`'s `progress.csv`, or of its [`PROGRESS_GZ_FILE`] when it has none.
+fn read_progress(dir: &Path) -> Result<String, TrainError> {
+    let csv = dir.join(PROGRESS_FILE);
+    let gz = dir.join(PROGRESS_GZ_FILE);
+    if csv.is_file() || !gz.is_file() {
+        return std::fs::read_to_string(&csv).map_err(|e| TrainError::io("read", &csv, e));
+    }
+    let file = std::fs::File::open(&gz).map_err(|e| TrainError::io("read", &gz, e))?;
+    let mut text = String::new();
+    std::io::Read::read_to_string(&mut flate2::read::MultiGzDecoder::new(file), &mut text)
+        .map_err(|e| {
+            TrainError::corrupt(
+                &gz,
+                format!(
+                    "cannot read {}: {e} (is it a gzip file? `gzip -t` checks it)",
+                    gz.display()
+                ),
+            )
+        })?;
+    Ok(text)
+}
+
 /// The runs under `paths`: a sweep folder gives the runs of its manifest, a run folder gives
 /// itself, and any other folder the run folders found below it (four levels deep at most).
-/// Runs without a `progress.csv` yet are left out.
+/// Runs without a `progress.csv` (or [`PROGRESS_GZ_FILE`]) yet are left out.
 pub fn collect_runs(paths: &[PathBuf]) -> Result<Vec<RunData>, TrainError> {
     let mut dirs = Vec::new();
     for path in paths {
@@ -153,7 +188,7 @@ pub fn collect_runs(paths: &[PathBuf]) -> Result<Vec<RunData>, TrainError> {
                 RunFolderProblem::NoRuns,
                 format!(
                     "{} holds no runs (no {MANIFEST_FILE}, and no folder with {CONFIG_FILE} \
-                     and {PROGRESS_FILE})",
+                     and {PROGRESS_FILE} or {PROGRESS_GZ_FILE})",
                     path.display()
                 ),
             ));
@@ -168,7 +203,8 @@ pub fn collect_runs(paths: &[PathBuf]) -> Result<Vec<RunData>, TrainError> {
 }
 
 fn is_run_dir(dir: &Path) -> bool {
-    dir.join(CONFIG_FILE).is_file() && dir.join(PROGRESS_FILE).is_file()
+    dir.join(CONFIG_FILE).is_file()
+        && (dir.join(PROGRESS_FILE).is_file() || dir.join(PROGRESS_GZ_FILE).is_file())
 }
 
 fn run_dirs(dir: &Path, depth: usize) -> Result<Vec<PathBuf>, TrainError> {
@@ -231,10 +267,10 @@ pub fn envs_of(groups: &[Group]) -> Vec<&str> {
 }
 
 /// A config as sorted dotted keys and TOML values, without [`IGNORED_KEYS`].
-type Identity = Vec<(String, String)>;
+pub(super) type Identity = Vec<(String, String)>;
 
 /// The config as dotted keys and TOML values, without [`IGNORED_KEYS`].
-fn identity(config: &TrainConfig) -> Identity {
+pub(super) fn identity(config: &TrainConfig) -> Identity {
     fn flatten(v: &toml::Value, path: String, out: &mut Vec<(String, String)>) {
         match v {
             toml::Value::Table(t) => {
@@ -261,8 +297,30 @@ fn identity(config: &TrainConfig) -> Identity {
     out
 }
 
+/// The label of the setting `id` of the algorithm called `name`, among `others` of that
+/// algorithm on one env: the name, then each key whose value differs among them, as
+/// `epochs=1`; a `policy_lr` and `value_lr` of the same value are written once, as `lr=0.001`.
+pub(super) fn label(name: String, id: &Identity, others: &[&Identity]) -> String {
+    let differing: Vec<(&str, &str)> = id
+        .iter()
+        .filter(|kv| others.iter().any(|other| !other.contains(kv)))
+        .map(|(k, v)| (k.strip_prefix("algo.").unwrap_or(k), v.as_str()))
+        .collect();
+    let value = |key: &str| differing.iter().find(|(k, _)| *k == key).map(|kv| kv.1);
+    let tied_lr = value("policy_lr").filter(|lr| value("value_lr") == Some(*lr));
+    let words = differing.iter().filter_map(|&(k, v)| match (k, tied_lr) {
+        ("policy_lr", Some(lr)) => Some(format!("lr={lr}")),
+        ("value_lr", Some(_)) => None,
+        _ => Some(format!("{k}={v}")),
+    });
+    std::iter::once(name)
+        .chain(words)
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
 /// Sorts settings as the paper does: VPG by K, then PPO, then rules of your own, then by label.
-fn setting_order(config: &TrainConfig) -> (u8, usize) {
+pub(super) fn setting_order(config: &TrainConfig) -> (u8, usize) {
     match &config.algo {
         crate::Algo::Vpg(v) => (0, v.value_steps),
         crate::Algo::Ppo(_) => (1, 0),
@@ -271,9 +329,31 @@ fn setting_order(config: &TrainConfig) -> (u8, usize) {
 }
 
 /// Groups `runs` by env and setting (see the module's doc). Envs keep the order in which they
-/// first appear; within an env, settings are ordered VPG by K, then PPO.
+/// first appear; within an env, settings are ordered VPG by K, then PPO. Where one setting has
+/// the same seed at two budgets, each budget is a setting of its own (`PPO total_steps=1000000`).
 pub fn group_runs(runs: &[RunData]) -> Vec<Group> {
-    let ids: Vec<Identity> = runs.iter().map(|r| identity(&r.config)).collect();
+    let mut ids: Vec<Identity> = runs.iter().map(|r| identity(&r.config)).collect();
+    // Two runs of one setting with the same seed at two budgets are one run trained twice (a
+    // 1M study plotted beside a 5M sweep): that setting's budgets become settings of their own.
+    let same_setting =
+        |i: usize, j: usize| runs[i].env_id() == runs[j].env_id() && ids[i] == ids[j];
+    let split: Vec<bool> = (0..runs.len())
+        .map(|i| {
+            let setting: Vec<&TrainConfig> = (0..runs.len())
+                .filter(|&j| same_setting(i, j))
+                .map(|j| &runs[j].config)
+                .collect();
+            setting.iter().any(|a| {
+                setting
+                    .iter()
+                    .any(|b| a.seed == b.seed && a.total_steps != b.total_steps)
+            })
+        })
+        .collect();
+    for (i, id) in ids.iter_mut().enumerate().filter(|(i, _)| split[*i]) {
+        id.push(("total_steps".into(), runs[i].config.total_steps.to_string()));
+        id.sort();
+    }
     let mut envs: Vec<String> = Vec::new();
     for r in runs {
         if !envs.contains(&r.env_id()) {
@@ -296,20 +376,12 @@ pub fn group_runs(runs: &[RunData]) -> Vec<Group> {
                 let config = &runs[members[0]].config;
                 let name = config.algo.display_name();
                 // Keys whose value differs among this algorithm's settings on this env.
-                let same_algo: Vec<&&Identity> = settings
+                let same_algo: Vec<&Identity> = settings
                     .iter()
                     .filter(|(_, m)| runs[m[0]].config.algo.display_name() == name)
-                    .map(|(other, _)| other)
+                    .map(|(other, _)| *other)
                     .collect();
-                let differing: Vec<String> = id
-                    .iter()
-                    .filter(|kv| same_algo.iter().any(|other| !other.contains(kv)))
-                    .map(|(k, v)| format!("{}={v}", k.strip_prefix("algo.").unwrap_or(k)))
-                    .collect();
-                let label = std::iter::once(name)
-                    .chain(differing)
-                    .collect::<Vec<_>>()
-                    .join(" ");
+                let label = label(name, id, &same_algo);
                 let mut members = members.clone();
                 members.sort_by_key(|&i| runs[i].config.seed);
                 (
@@ -330,7 +402,9 @@ pub fn group_runs(runs: &[RunData]) -> Vec<Group> {
 
 /// Draws every figure of [`figure_names`] (PNG and SVG) and writes `summary.md` into `out`, for
 /// `runs`; the table reports evaluations at the budget and at each of `step_counts` that a run
-/// reached. Returns the files written.
+/// reached. Where the runs hold a learning-rate study ([`lr_lines`]), it also draws
+/// [`LR_FIGURE`], and the other figures show each of its lines at its preset's learning rate
+/// only ([`lr_study::curve_runs`]). Returns the files written.
 pub fn write_report(
     runs: &[RunData],
     out: &Path,
@@ -338,8 +412,13 @@ pub fn write_report(
 ) -> Result<Vec<PathBuf>, TrainError> {
     std::fs::create_dir_all(out).map_err(|e| TrainError::io("create", &out, e))?;
     let groups = group_runs(runs);
+    let lines = lr_lines(runs);
+    let mut drawn = figures_of(runs, &lines);
+    if !lines.is_empty() {
+        drawn.push((LR_FIGURE.0, lr_figure(runs, &lines)));
+    }
     let mut written = Vec::new();
-    for (name, figure) in figures(runs, &groups) {
+    for (name, figure) in drawn {
         figure.write(out, name)?;
         written.push(out.join(format!("{name}.png")));
         written.push(out.join(format!("{name}.svg")));
@@ -351,6 +430,19 @@ pub fn write_report(
     )?;
     written.push(summary);
     Ok(written)
+}
+
+/// The figures of [`figures`] for `runs`, less the runs of `lines` that
+/// [`lr_study::curve_runs`] leaves out.
+fn figures_of(runs: &[RunData], lines: &[LrLine]) -> Vec<(&'static str, crate::plot::Figure)> {
+    if lines.is_empty() {
+        return figures(runs, &group_runs(runs));
+    }
+    let kept: Vec<RunData> = lr_study::curve_runs(runs, lines)
+        .into_iter()
+        .map(|i| runs[i].clone())
+        .collect();
+    figures(&kept, &group_runs(&kept))
 }
 
 #[cfg(test)]
@@ -400,6 +492,32 @@ mod tests {
                 ("Hopper-v5", "PPO epochs=1", vec![3]),
                 ("Hopper-v5", "PPO epochs=10", vec![4, 0]),
                 ("Walker2d-v5", "VPG-50", vec![6]),
+            ]
+        );
+    }
+
+    #[test]
+    fn a_seed_at_two_budgets_keeps_the_budgets_apart() {
+        let vpg = Algo::Vpg(Vpg { value_steps: 50 });
+        let ppo = Algo::Ppo(Ppo::default());
+        let runs = vec![
+            run("Hopper", vpg.clone(), 1, |c| c.total_steps = 1_000_000),
+            run("Hopper", vpg.clone(), 1, |c| c.total_steps = 5_000_000),
+            run("Hopper", vpg.clone(), 2, |c| c.total_steps = 1_000_000),
+            // Other seeds at other budgets still make one setting.
+            run("Hopper", ppo.clone(), 1, |c| c.total_steps = 1_000_000),
+            run("Hopper", ppo, 2, |c| c.total_steps = 5_000_000),
+        ];
+        let got: Vec<(String, Vec<usize>)> = group_runs(&runs)
+            .into_iter()
+            .map(|g| (g.label, g.runs))
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                ("VPG-50 total_steps=1000000".to_string(), vec![0, 2]),
+                ("VPG-50 total_steps=5000000".to_string(), vec![1]),
+                ("PPO".to_string(), vec![3, 4]),
             ]
         );
     }
