@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# Issue 18's experiments at the paper's budgets, as `critic sweep`s in two chains that run side by
+# side (one core each), then `collect-results.sh` into docs/results:
+#
+#   A: the learning-rate study (Hopper-v5, 1M env steps, VPG-50 and PPO, policy_lr = value_lr =
+#      1e-4, 3e-4, 7e-4, 1e-3, 3e-3), then HalfCheetah-v5 at 10M (VPG-100, PPO), then the same
+#      with GAE lambda 1.0;
+#   B: Hopper-v5 and Walker2d-v5 at 5M (VPG-100, PPO), then the same with GAE lambda 1.0.
+#
+#   nice -n 19 bash scripts/paper-budgets.sh            # both chains; many core-hours
+#   nice -n 19 bash scripts/paper-budgets.sh A          # one chain
+#   bash scripts/paper-budgets.sh collect               # finished runs into docs/results
+#
+# Stop it at any time (every run checkpoints) and run the same command again: finished runs are
+# skipped and the others resume bit for bit. OUT (default sweeps/) holds the sweep folders;
+# CRITIC_BIN is the critic binary (keep a copy beside the sweeps, outside the work tree, so that
+# a rebuild does not change it under a running sweep); SEEDS (default 1-3); VENV the Python venv.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+OUT=${OUT:-sweeps}
+SEEDS=${SEEDS:-1-3}
+bin=${CRITIC_BIN:-"${CARGO_TARGET_DIR:-target}/release/critic"}
+common=(--jobs 1 --no-plot --seeds "$SEEDS")
+[ -n "${VENV:-}" ] && common+=(--python-venv "$VENV")
+rates=(0.0001 0.0003 0.0007 0.001 0.003)
+
+chain_a() {
+  for lr in "${rates[@]}"; do
+    "$bin" sweep --envs Hopper --algos vpg:50,ppo --total-steps 1000000 \
+      --set policy_lr=$lr --set value_lr=$lr "${common[@]}" --out "$OUT/lr-hopper-1m-$lr"
+  done
+  "$bin" sweep --envs HalfCheetah --algos vpg:100,ppo --total-steps 10000000 "${common[@]}" \
+    --out "$OUT/paper-10m-cheetah"
+  "$bin" sweep --envs HalfCheetah --algos vpg:100,ppo --total-steps 10000000 \
+    --set gae_lambda=1.0 "${common[@]}" --out "$OUT/gae1-10m-cheetah"
+}
+
+chain_b() {
+  "$bin" sweep --envs Hopper,Walker2d --algos vpg:100,ppo --total-steps 5000000 "${common[@]}" \
+    --out "$OUT/paper-5m-hopper-walker"
+  "$bin" sweep --envs Hopper,Walker2d --algos vpg:100,ppo --total-steps 5000000 \
+    --set gae_lambda=1.0 "${common[@]}" --out "$OUT/gae1-5m-hopper-walker"
+}
+
+collect() {
+  local main=() lr=()
+  for d in "$OUT"/paper-10m-cheetah "$OUT"/paper-5m-hopper-walker "$OUT"/gae1-*; do
+    [ -d "$d" ] && main+=("$d")
+  done
+  for d in "$OUT"/lr-hopper-1m-*; do [ -d "$d" ] && lr+=("$d"); done
+  [ ${#main[@]} -gt 0 ] && bash scripts/collect-results.sh "${main[@]}" --into docs/results/paper-budgets
+  [ ${#lr[@]} -gt 0 ] && bash scripts/collect-results.sh "${lr[@]}" --into docs/results/lr-hopper-1m
+  return 0
+}
+
+case "${1:-both}" in
+  A) chain_a ;;
+  B) chain_b ;;
+  both) trap 'kill -INT $(jobs -p) 2>/dev/null; wait' INT TERM
+        chain_a & chain_b & wait ;;
+  collect) collect ;;
+  *) echo "usage: bash scripts/paper-budgets.sh [A|B|both|collect]" >&2; exit 2 ;;
+esac
