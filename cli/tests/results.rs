@@ -7,17 +7,8 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn critic(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_critic"))
-        .args(args)
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into(),
-        String::from_utf8_lossy(&out.stderr).into(),
-    )
-}
+mod binary;
+use binary::critic;
 
 /// Runs `bash scripts/NAME ARGS` from the repository root with this test's critic binary.
 fn script(name: &str, args: &[&str], env: &[(&str, &Path)]) -> (i32, String, String) {

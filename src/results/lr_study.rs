@@ -255,9 +255,8 @@ pub(super) fn lr_markdown(runs: &[RunData], lines: &[LrLine]) -> String {
         lrs.dedup();
         let header: Vec<String> = lrs.iter().map(|lr| lr.to_string()).collect();
         out.push_str(&format!(
-            "\n### {env}\n\n| setting | {} |\n|---|{}\n",
-            header.join(" | "),
-            "---|".repeat(lrs.len())
+            "\n### {env}\n\n{}",
+            super::summary::table_header(&["setting"], &header)
         ));
         for line in on_env {
             let cells: Vec<String> = lrs

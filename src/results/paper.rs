@@ -99,16 +99,15 @@ pub(super) fn paper_markdown(runs: &[RunData], step_counts: &[u64]) -> String {
             .collect();
         at.sort_unstable();
         at.dedup();
-        let columns: Vec<String> = at
+        let mut columns: Vec<String> = at
             .iter()
             .map(|&s| format!("critic at {}", steps(s)))
             .collect();
+        columns.push(format!("paper at {}", steps(budget)));
         tables.push_str(&format!(
-            "\n### {env} (the paper: {} env steps)\n\n| algorithm | GAE λ | {} | paper at {} |\n|---|---|{}---|\n",
+            "\n### {env} (the paper: {} env steps)\n\n{}",
             steps(budget),
-            columns.join(" | "),
-            steps(budget),
-            "---|".repeat(at.len())
+            super::summary::table_header(&["algorithm", "GAE λ"], &columns)
         ));
         for (row, (algo, lambda, reference)) in PAPER_ROWS.iter().enumerate() {
             let cells: Vec<String> = at

@@ -24,6 +24,20 @@ pub(super) fn steps(s: u64) -> String {
 
 /// A markdown table with a row per setting label and a column per env; `value` gives a run's
 /// number, and each cell is the mean +- std over the group's runs that have one.
+/// The header of a Markdown table and its rule: `| A | B | c1 | c2 |` then `|---|...|`.
+pub(super) fn table_header(first: &[&str], columns: &[impl AsRef<str>]) -> String {
+    let names: Vec<&str> = first
+        .iter()
+        .copied()
+        .chain(columns.iter().map(AsRef::as_ref))
+        .collect();
+    format!(
+        "| {} |\n|{}\n",
+        names.join(" | "),
+        "---|".repeat(names.len())
+    )
+}
+
 fn table(
     runs: &[RunData],
     groups: &[Group],
@@ -36,11 +50,7 @@ fn table(
             labels.push(&g.label);
         }
     }
-    let mut out = format!(
-        "| setting | {} |\n|---|{}\n",
-        envs.join(" | "),
-        "---|".repeat(envs.len())
-    );
+    let mut out = table_header(&["setting"], envs);
     for label in labels {
         let cells: Vec<String> = envs
             .iter()
