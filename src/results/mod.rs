@@ -404,7 +404,7 @@ pub fn group_runs(runs: &[RunData]) -> Vec<Group> {
 /// `runs`; the table reports evaluations at the budget and at each of `step_counts` that a run
 /// reached. Where the runs hold a learning-rate study ([`lr_lines`]), it also draws
 /// [`LR_FIGURE`], and the other figures show each of its lines at its preset's learning rate
-/// only ([`lr_study::curve_runs`]). Returns the files written.
+/// only (`lr_study::curve_runs`). Returns the files written.
 pub fn write_report(
     runs: &[RunData],
     out: &Path,

@@ -312,7 +312,7 @@ pub fn resolve(dir: &Path) -> Result<PathBuf, TrainError> {
 
 /// The current checkpoint of the run folder `run_dir`, if it has one: the one
 /// `checkpoints/latest` names, or where that file is missing, the newest complete one
-/// ([`newest_complete`]).
+/// (`newest_complete`).
 pub fn latest(run_dir: &Path) -> Result<Option<PathBuf>, TrainError> {
     match named_latest(run_dir)? {
         Some(dir) => Ok(Some(dir)),

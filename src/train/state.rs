@@ -28,7 +28,8 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
 
     /// Writes a complete checkpoint (see [`crate::run::checkpoint`] for its files) into `dir`,
     /// which must not exist yet or be empty; every file is fsynced. For crash-safe checkpoints
-    /// inside a run folder, [`crate::run()`] wraps this in [`crate::run::checkpoint::commit`].
+    /// inside a run folder, [`crate::run()`] writes them this way and then switches the
+    /// folder's `latest` to them atomically.
     ///
     /// Refuses to write non-finite parameters or statistics.
     pub fn save_checkpoint(&self, dir: &Path) -> Result<(), TrainError> {
