@@ -15,7 +15,7 @@ use crate::plot::{Curve, Figure, Panel};
 /// The file name (without extension) and title of the learning-rate figure.
 pub const LR_FIGURE: (&str, &str) = (
     "lr_study",
-    "Final evaluation return against the learning rate (mean ± std over seeds)",
+    "Final return against the learning rate (mean ± std)",
 );
 
 /// The runs of one line at one learning rate.
