@@ -127,3 +127,68 @@ fn a_rule_of_ones_own_is_recorded_and_a_resume_must_give_the_same() {
     let err = Trainer::new(loaded).err().unwrap().to_string();
     assert!(err.contains("unknown algo `clipped-vpg`"), "{err}");
 }
+
+/// The example's rule, counting three policy steps per iteration (a count config.toml cannot
+/// say), to see that the run records the rule's own count and `critic plot` uses it.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[serde(transparent)]
+struct ThreeStepClip(ClippedVpg);
+
+impl critic::UpdateRule for ThreeStepClip {
+    const NAME: &'static str = "three-step-clip";
+}
+
+impl critic::PolicyUpdate for ThreeStepClip {
+    fn plan(
+        &self,
+        batch_len: usize,
+        rng: &mut critic::algo::UpdateRng,
+    ) -> critic::algo::UpdatePlan {
+        self.0.plan(batch_len, rng)
+    }
+
+    fn update_actor<P: critic::PolicyNetwork>(
+        &self,
+        learner: &mut critic::algo::ActorLearner<'_, P>,
+        batch: &critic::algo::Batch,
+        plan: &critic::algo::UpdatePlan,
+    ) -> Result<critic::algo::ActorStats, critic::algo::NonFinite> {
+        self.0.update_actor(learner, batch, plan)
+    }
+
+    fn update_critic<V: critic::ValueNetwork>(
+        &self,
+        learner: &mut critic::algo::CriticLearner<'_, V>,
+        batch: &critic::algo::Batch,
+        plan: &critic::algo::UpdatePlan,
+    ) -> Result<critic::algo::CriticStats, critic::algo::NonFinite> {
+        self.0.update_critic(learner, batch, plan)
+    }
+
+    fn policy_steps(&self, _batch_size: usize) -> u64 {
+        3
+    }
+}
+
+#[test]
+fn a_rules_own_policy_step_count_is_recorded_and_plotted() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut config = TrainConfig::preset("vpg", "CartPole-v1").unwrap();
+    config.total_steps = 2 * config.batch_size() as u64;
+    let rule = ThreeStepClip(ClippedVpg {
+        value_steps: 5,
+        max_advantage: 2.0,
+    });
+    let builder = Trainer::builder(config).update(rule);
+    critic::run_with(builder, &out, &AtomicBool::new(false), |_, _| {}).unwrap();
+    let status = critic::run::read_status(&out).unwrap();
+    assert_eq!(status.policy_steps_per_iteration, Some(3));
+    let run = critic::results::RunData::load(&out).unwrap();
+    let x: Vec<f64> = run
+        .series_by_policy_steps("env_steps")
+        .iter()
+        .map(|p| p.0)
+        .collect();
+    assert_eq!(x, [3.0, 6.0]);
+}

@@ -55,18 +55,15 @@ pub struct RunData {
     pub config: TrainConfig,
     columns: Vec<String>,
     rows: Vec<Vec<Option<f64>>>,
+    /// See [`RunData::policy_steps_per_iteration`].
+    policy_steps_per_iteration: u64,
 }
 
 impl RunData {
     /// The policy's gradient steps per iteration: from the config for VPG and PPO, from
     /// `status.json` for an update rule of your own (one if it does not say).
     pub fn policy_steps_per_iteration(&self) -> u64 {
-        match &self.config.algo {
-            crate::Algo::Custom(_) => crate::run::read_status(&self.dir)
-                .and_then(|s| s.policy_steps_per_iteration)
-                .unwrap_or(1),
-            algo => algo.policy_steps(self.config.batch_size()),
-        }
+        self.policy_steps_per_iteration
     }
 
     /// Reads a run folder's `config.toml` and `progress.csv` (or, without it,
@@ -95,11 +92,19 @@ impl RunData {
         let rows = lines
             .map(|l| l.split(',').map(|f| f.parse::<f64>().ok()).collect())
             .collect();
+        // Read once here: the figures ask for it per column.
+        let policy_steps_per_iteration = match &config.algo {
+            crate::Algo::Custom(_) => crate::run::read_status(dir)
+                .and_then(|s| s.policy_steps_per_iteration)
+                .unwrap_or(1),
+            algo => algo.policy_steps(config.batch_size()),
+        };
         Self {
             dir: dir.to_path_buf(),
             config,
             columns,
             rows,
+            policy_steps_per_iteration,
         }
     }
 
