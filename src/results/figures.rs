@@ -121,6 +121,11 @@ pub fn figures(runs: &[RunData], groups: &[Group]) -> Vec<(&'static str, Figure)
             let mut panels = Vec::new();
             for quantity in spec.rows {
                 for env in &envs {
+                    let off_preset = groups
+                        .iter()
+                        .find(|g| g.env == *env)
+                        .map_or(&[][..], |g| &g.off_preset);
+                    let env_title = super::env_title(env, off_preset);
                     let curves = groups
                         .iter()
                         .filter(|g| g.env == *env)
@@ -129,9 +134,9 @@ pub fn figures(runs: &[RunData], groups: &[Group]) -> Vec<(&'static str, Figure)
                         .collect();
                     panels.push(Panel {
                         title: if spec.rows.len() > 1 {
-                            format!("{env}: {}", quantity.label)
+                            format!("{env_title}: {}", quantity.label)
                         } else {
-                            env.to_string()
+                            env_title
                         },
                         x_label: match spec.x {
                             X::EnvSteps => "env steps".into(),
@@ -175,9 +180,8 @@ mod tests {
         };
         let run = |env: &str, seed, k| {
             let config = TrainConfig {
-                env: env.into(),
                 seed,
-                ..TrainConfig::default()
+                ..TrainConfig::preset("vpg", env).unwrap()
             };
             RunData::from_csv(Path::new("x"), config, &csv(k))
         };

@@ -8,7 +8,7 @@
 //! learning rate (`VPG-50`, `PPO gae_lambda=1.0`).
 
 use super::summary::cell;
-use super::{Identity, RunData, identity, label, mean_std, setting_order};
+use super::{Identity, RunData, env_title, identity, label_settings, mean_std, setting_order};
 use crate::TrainConfig;
 use crate::plot::{Curve, Figure, Panel};
 
@@ -34,6 +34,9 @@ pub struct LrLine {
     pub env: String,
     /// The setting's label, without the learning rate (`VPG-50`, `PPO`).
     pub label: String,
+    /// What every line on this env holds away from its preset, but for the learning rate
+    /// (`gae_lambda=1.0`), as in [`super::Group::off_preset`].
+    pub off_preset: Vec<String>,
     /// Its learning rates, in increasing order.
     pub points: Vec<LrPoint>,
     /// The learning rate of the setting's preset (`configs/`), where it is one of `points`'.
@@ -76,16 +79,16 @@ pub fn lr_lines(runs: &[RunData]) -> Vec<LrLine> {
     for env in envs {
         let on_env: Vec<&(String, Identity, Vec<usize>)> =
             classes.iter().filter(|c| c.0 == env).collect();
+        let configs: Vec<(&Identity, &TrainConfig)> = on_env
+            .iter()
+            .map(|(_, id, members)| (id, &runs[members[0]].config))
+            .collect();
+        let (labels, off_preset) = label_settings(&configs);
         let mut env_lines: Vec<((u8, usize), LrLine)> = on_env
             .iter()
-            .map(|(_, id, members)| {
+            .zip(labels)
+            .map(|((_, _, members), label)| {
                 let config = &runs[members[0]].config;
-                let name = config.algo.display_name();
-                let others: Vec<&Identity> = on_env
-                    .iter()
-                    .filter(|c| runs[c.2[0]].config.algo.display_name() == name)
-                    .map(|c| &c.1)
-                    .collect();
                 let lrs = rates(members);
                 let points = lrs
                     .iter()
@@ -101,7 +104,8 @@ pub fn lr_lines(runs: &[RunData]) -> Vec<LrLine> {
                     .collect();
                 let line = LrLine {
                     env: env.to_string(),
-                    label: label(name, id, &others),
+                    label,
+                    off_preset: off_preset.clone(),
                     points,
                     preset_lr: preset_lr(config).filter(|lr| lrs.contains(lr)),
                 };
@@ -192,7 +196,13 @@ pub fn lr_figure(runs: &[RunData], lines: &[LrLine]) -> Figure {
     let panels = envs
         .iter()
         .map(|env| Panel {
-            title: env.to_string(),
+            title: env_title(
+                env,
+                lines
+                    .iter()
+                    .find(|l| l.env == *env)
+                    .map_or(&[][..], |l| &l.off_preset),
+            ),
             x_label: "learning rate, policy_lr = value_lr (log scale)".into(),
             y_label: "final evaluation return".into(),
             curves: lines

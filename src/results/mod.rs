@@ -4,7 +4,8 @@
 //! A group is every run with the same env and the same config but for the seed, the budget,
 //! and the keys that change only speed or bookkeeping ([`IGNORED_KEYS`]). Its label is the
 //! algorithm's name (`VPG-50`, `PPO`), followed by the keys that tell it apart from the other
-//! groups of that algorithm on that env (`PPO epochs=1`).
+//! groups of that algorithm on that env or from its preset (`PPO epochs=1`); keys that every
+//! group on an env sets away from its preset are named once, in the panel's title.
 
 mod aggregate;
 mod figures;
@@ -256,6 +257,9 @@ pub struct Group {
     pub env: String,
     /// The setting's label (`VPG-50`, `PPO epochs=1`).
     pub label: String,
+    /// What every setting on this env holds away from its preset (`gae_lambda=1.0`): named
+    /// once, in the panels' titles and the summary, rather than in each label.
+    pub off_preset: Vec<String>,
     /// Indices of its runs in the slice given to [`group_runs`], in order of seed.
     pub runs: Vec<usize>,
 }
@@ -302,24 +306,106 @@ pub(super) fn identity(config: &TrainConfig) -> Identity {
     out
 }
 
-/// The label of the setting `id` of the algorithm called `name`, among `others` of that
-/// algorithm on one env: the name, then each key whose value differs among them, as
-/// `epochs=1`; a `policy_lr` and `value_lr` of the same value are written once, as `lr=0.001`.
-pub(super) fn label(name: String, id: &Identity, others: &[&Identity]) -> String {
-    let differing: Vec<(&str, &str)> = id
+/// Keys a setting may hold away from its preset without it being worth saying: the budget
+/// (a split group's `total_steps`, already in its label) and the backend.
+const NOT_A_SETTING: [&str; 2] = ["total_steps", "device"];
+
+/// The identity of `config`'s preset (its algorithm on its env, with VPG's value steps kept, as
+/// they are in its name); `None` for an update rule of your own, which has no preset.
+fn preset_identity(config: &TrainConfig) -> Option<Identity> {
+    let mut preset = match &config.algo {
+        crate::Algo::Custom(_) => return None,
+        algo => TrainConfig::preset(algo.name(), &config.env).ok()?,
+    };
+    if let crate::Algo::Vpg(_) = config.algo {
+        preset.algo = config.algo.clone();
+    }
+    Some(identity(&preset))
+}
+
+/// `key=value` words for `pairs` (the `algo.` prefix dropped): a `policy_lr` and `value_lr` of
+/// the same value are written once, as `lr=0.001`.
+fn words(pairs: &[(&str, &str)]) -> Vec<String> {
+    let pairs: Vec<(&str, &str)> = pairs
         .iter()
-        .filter(|kv| others.iter().any(|other| !other.contains(kv)))
-        .map(|(k, v)| (k.strip_prefix("algo.").unwrap_or(k), v.as_str()))
+        .map(|&(k, v)| (k.strip_prefix("algo.").unwrap_or(k), v))
         .collect();
-    let value = |key: &str| differing.iter().find(|(k, _)| *k == key).map(|kv| kv.1);
+    let value = |key: &str| pairs.iter().find(|(k, _)| *k == key).map(|kv| kv.1);
     let tied_lr = value("policy_lr").filter(|lr| value("value_lr") == Some(*lr));
-    let words = differing.iter().filter_map(|&(k, v)| match (k, tied_lr) {
-        ("policy_lr", Some(lr)) => Some(format!("lr={lr}")),
-        ("value_lr", Some(_)) => None,
-        _ => Some(format!("{k}={v}")),
-    });
-    std::iter::once(name)
-        .chain(words)
+    pairs
+        .iter()
+        .filter_map(|&(k, v)| match (k, tied_lr) {
+            ("policy_lr", Some(lr)) => Some(format!("lr={lr}")),
+            ("value_lr", Some(_)) => None,
+            _ => Some(format!("{k}={v}")),
+        })
+        .collect()
+}
+
+/// The labels of the settings of one env (each its identity and a config of it), and what they
+/// all share away from their presets.
+///
+/// A label is the algorithm's name (`VPG-50`, `PPO`), then each key whose value tells the
+/// setting apart from the env's other settings of that algorithm, or from its own preset
+/// (`PPO epochs=1`, `VPG-100 gae_lambda=1.0`). A key that every setting on the env holds at one
+/// value away from its preset is left out of the labels and named once in the second list, for
+/// the panel's title: the legend then shows only what tells its lines apart.
+pub(super) fn label_settings(settings: &[(&Identity, &TrainConfig)]) -> (Vec<String>, Vec<String>) {
+    let off_preset: Vec<Vec<&(String, String)>> = settings
+        .iter()
+        .map(|(id, config)| match preset_identity(config) {
+            Some(preset) => id
+                .iter()
+                .filter(|kv| !NOT_A_SETTING.contains(&kv.0.as_str()) && !preset.contains(kv))
+                .collect(),
+            None => Vec::new(),
+        })
+        .collect();
+    let shared: Vec<&(String, String)> = off_preset
+        .first()
+        .map(|first| {
+            first
+                .iter()
+                .copied()
+                .filter(|kv| off_preset.iter().all(|off| off.contains(kv)))
+                .collect()
+        })
+        .unwrap_or_default();
+    let labels = settings
+        .iter()
+        .zip(&off_preset)
+        .map(|((id, config), off)| {
+            let name = config.algo.display_name();
+            let others: Vec<&Identity> = settings
+                .iter()
+                .filter(|(_, c)| c.algo.display_name() == name)
+                .map(|(other, _)| *other)
+                .collect();
+            let differing: Vec<(&str, &str)> = id
+                .iter()
+                .filter(|kv| {
+                    others.iter().any(|other| !other.contains(kv))
+                        || (off.contains(kv) && !shared.contains(kv))
+                })
+                .map(|(k, v)| (k.as_str(), v.as_str()))
+                .collect();
+            std::iter::once(name)
+                .chain(words(&differing))
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .collect();
+    let shared: Vec<(&str, &str)> = shared
+        .iter()
+        .map(|(k, v)| (k.as_str(), v.as_str()))
+        .collect();
+    (labels, words(&shared))
+}
+
+/// A panel's title: the env, then what all its settings share away from their presets.
+pub(super) fn env_title(env: &str, off_preset: &[String]) -> String {
+    std::iter::once(env.to_string())
+        .chain(off_preset.iter().cloned())
         .collect::<Vec<_>>()
         .join(" ")
 }
@@ -375,25 +461,23 @@ pub fn group_runs(runs: &[RunData]) -> Vec<Group> {
                 None => settings.push((&ids[i], vec![i])),
             }
         }
+        let configs: Vec<(&Identity, &TrainConfig)> = settings
+            .iter()
+            .map(|(id, members)| (*id, &runs[members[0]].config))
+            .collect();
+        let (labels, off_preset) = label_settings(&configs);
         let mut env_groups: Vec<((u8, usize), Group)> = settings
             .iter()
-            .map(|(id, members)| {
-                let config = &runs[members[0]].config;
-                let name = config.algo.display_name();
-                // Keys whose value differs among this algorithm's settings on this env.
-                let same_algo: Vec<&Identity> = settings
-                    .iter()
-                    .filter(|(_, m)| runs[m[0]].config.algo.display_name() == name)
-                    .map(|(other, _)| *other)
-                    .collect();
-                let label = label(name, id, &same_algo);
+            .zip(labels)
+            .map(|((_, members), label)| {
                 let mut members = members.clone();
                 members.sort_by_key(|&i| runs[i].config.seed);
                 (
-                    setting_order(config),
+                    setting_order(&runs[members[0]].config),
                     Group {
                         env: env.clone(),
                         label,
+                        off_preset: off_preset.clone(),
                         runs: members,
                     },
                 )
@@ -525,6 +609,58 @@ mod tests {
                 ("PPO".to_string(), vec![3, 4]),
             ]
         );
+    }
+
+    #[test]
+    fn keys_away_from_the_preset_are_named_in_the_label_or_once_for_the_env() {
+        let preset = |algo: &str, env: &str, seed, lambda| {
+            let mut config = TrainConfig::preset(algo, env).unwrap();
+            if algo == "vpg" {
+                config.algo = Algo::Vpg(Vpg { value_steps: 100 });
+            }
+            config.seed = seed;
+            config.gae_lambda = lambda;
+            RunData::from_csv(
+                Path::new("x"),
+                config,
+                "iteration,env_steps,eval_return\n1,2048,3\n",
+            )
+        };
+        let runs = vec![
+            // On Hopper, VPG-100 is alone but for its preset; PPO has two settings.
+            preset("vpg", "Hopper", 1, 1.0),
+            preset("ppo", "Hopper", 1, 0.95),
+            preset("ppo", "Hopper", 1, 1.0),
+            // On Walker2d every setting is at lambda 1.0: the panel says so, once.
+            preset("vpg", "Walker2d", 1, 1.0),
+            preset("ppo", "Walker2d", 1, 1.0),
+            preset("ppo", "Walker2d", 2, 1.0),
+        ];
+        let groups = group_runs(&runs);
+        let got: Vec<(&str, &str, Vec<String>)> = groups
+            .iter()
+            .map(|g| (g.env.as_str(), g.label.as_str(), g.off_preset.clone()))
+            .collect();
+        let shared = vec!["gae_lambda=1.0".to_string()];
+        assert_eq!(
+            got,
+            vec![
+                ("Hopper-v5", "VPG-100 gae_lambda=1.0", vec![]),
+                ("Hopper-v5", "PPO gae_lambda=0.95", vec![]),
+                ("Hopper-v5", "PPO gae_lambda=1.0", vec![]),
+                ("Walker2d-v5", "VPG-100", shared.clone()),
+                ("Walker2d-v5", "PPO", shared),
+            ]
+        );
+        let eval = &figures(&runs, &groups)[0].1;
+        let titles: Vec<&str> = eval.panels.iter().map(|p| p.title.as_str()).collect();
+        assert_eq!(titles, ["Hopper-v5", "Walker2d-v5 gae_lambda=1.0"]);
+        let md = summary_markdown(&runs, &groups, &[]);
+        assert!(
+            md.contains("Every run on Walker2d-v5 is set away from its preset (`configs/`) in: `gae_lambda=1.0`."),
+            "{md}"
+        );
+        assert!(!md.contains("Every run on Hopper-v5"), "{md}");
     }
 
     #[test]

@@ -82,6 +82,17 @@ pub fn summary_markdown(runs: &[RunData], groups: &[Group], step_counts: &[u64])
          with the number of seeds in brackets. Each evaluation averages the run's \
          `eval_episodes` episodes.\n\n",
     );
+    for env in &envs {
+        if let Some(g) = groups
+            .iter()
+            .find(|g| g.env == *env && !g.off_preset.is_empty())
+        {
+            out.push_str(&format!(
+                "Every run on {env} is set away from its preset (`configs/`) in: `{}`.\n\n",
+                g.off_preset.join(" ")
+            ));
+        }
+    }
     let budgets: Vec<String> = envs
         .iter()
         .map(|env| {
