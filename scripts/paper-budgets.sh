@@ -3,9 +3,14 @@
 # side (one core each), then `collect-results.sh` into docs/results:
 #
 #   A: the learning-rate study (Hopper-v5, 1M env steps, VPG-50 and PPO, policy_lr = value_lr =
-#      1e-4, 3e-4, 7e-4, 1e-3, 3e-3), then HalfCheetah-v5 at 10M (VPG-100, PPO), then the same
-#      with GAE lambda 1.0;
-#   B: Hopper-v5 and Walker2d-v5 at 5M (VPG-100, PPO), then the same with GAE lambda 1.0.
+#      1e-4, 3e-4, 7e-4, 1e-3, 3e-3), then HalfCheetah-v5 at 10M (VPG-100, PPO), then VPG-100
+#      there without gradient clipping (seed 1), then the same as the second with GAE lambda 1.0;
+#   B: Hopper-v5 and Walker2d-v5 at 5M (VPG-100, PPO), then VPG-100 there without gradient
+#      clipping, then the same as the first with GAE lambda 1.0.
+#
+# The runs without clipping (max_grad_norm=inf) check one difference between the paper's table,
+# which the presets follow (clip both networks' gradients to L2 norm 1.0), and the paper's
+# published VPG script, which passes no --max-grad-norm and so does not clip.
 #
 #   nice -n 19 bash scripts/paper-budgets.sh            # both chains; many core-hours
 #   nice -n 19 bash scripts/paper-budgets.sh A          # one chain
@@ -20,36 +25,43 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 OUT=${OUT:-sweeps}
 SEEDS=${SEEDS:-1-3}
 bin=${CRITIC_BIN:-"${CARGO_TARGET_DIR:-target}/release/critic"}
-common=(--jobs 1 --no-plot --seeds "$SEEDS")
+common=(--jobs 1 --no-plot)
 [ -n "${VENV:-}" ] && common+=(--python-venv "$VENV")
+seeds=(--seeds "$SEEDS")
 rates=(0.0001 0.0003 0.0007 0.001 0.003)
 
 chain_a() {
   for lr in "${rates[@]}"; do
     "$bin" sweep --envs Hopper --algos vpg:50,ppo --total-steps 1000000 \
-      --set policy_lr=$lr --set value_lr=$lr "${common[@]}" --out "$OUT/lr-hopper-1m-$lr"
+      --set policy_lr=$lr --set value_lr=$lr "${common[@]}" "${seeds[@]}" --out "$OUT/lr-hopper-1m-$lr"
   done
-  "$bin" sweep --envs HalfCheetah --algos vpg:100,ppo --total-steps 10000000 "${common[@]}" \
+  "$bin" sweep --envs HalfCheetah --algos vpg:100,ppo --total-steps 10000000 "${common[@]}" "${seeds[@]}" \
     --out "$OUT/paper-10m-cheetah"
+  "$bin" sweep --envs HalfCheetah --algos vpg:100 --total-steps 10000000 --set max_grad_norm=inf \
+    "${common[@]}" --seeds 1 --out "$OUT/no-clip-10m-cheetah"
   "$bin" sweep --envs HalfCheetah --algos vpg:100,ppo --total-steps 10000000 \
-    --set gae_lambda=1.0 "${common[@]}" --out "$OUT/gae1-10m-cheetah"
+    --set gae_lambda=1.0 "${common[@]}" "${seeds[@]}" --out "$OUT/gae1-10m-cheetah"
 }
 
 chain_b() {
-  "$bin" sweep --envs Hopper,Walker2d --algos vpg:100,ppo --total-steps 5000000 "${common[@]}" \
+  "$bin" sweep --envs Hopper,Walker2d --algos vpg:100,ppo --total-steps 5000000 "${common[@]}" "${seeds[@]}" \
     --out "$OUT/paper-5m-hopper-walker"
+  "$bin" sweep --envs Hopper,Walker2d --algos vpg:100 --total-steps 5000000 \
+    --set max_grad_norm=inf "${common[@]}" "${seeds[@]}" --out "$OUT/no-clip-5m-hopper-walker"
   "$bin" sweep --envs Hopper,Walker2d --algos vpg:100,ppo --total-steps 5000000 \
-    --set gae_lambda=1.0 "${common[@]}" --out "$OUT/gae1-5m-hopper-walker"
+    --set gae_lambda=1.0 "${common[@]}" "${seeds[@]}" --out "$OUT/gae1-5m-hopper-walker"
 }
 
 collect() {
-  local main=() lr=()
+  local main=() lr=() noclip=()
   for d in "$OUT"/paper-10m-cheetah "$OUT"/paper-5m-hopper-walker "$OUT"/gae1-*; do
     [ -d "$d" ] && main+=("$d")
   done
   for d in "$OUT"/lr-hopper-1m-*; do [ -d "$d" ] && lr+=("$d"); done
+  for d in "$OUT"/no-clip-*; do [ -d "$d" ] && noclip+=("$d"); done
   [ ${#main[@]} -gt 0 ] && bash scripts/collect-results.sh "${main[@]}" --into docs/results/paper-budgets
   [ ${#lr[@]} -gt 0 ] && bash scripts/collect-results.sh "${lr[@]}" --into docs/results/lr-hopper-1m
+  [ ${#noclip[@]} -gt 0 ] && bash scripts/collect-results.sh "${noclip[@]}" --into docs/results/no-grad-clip
   return 0
 }
 
