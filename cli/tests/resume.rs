@@ -502,6 +502,57 @@ fn a_stop_during_a_long_evaluation_is_honoured_within_the_grace() {
     assert_eq!(critic::run::checkpoint::iteration_of(&latest), Some(1));
 }
 
+/// A second Ctrl-C leaves at once, without a checkpoint, and says so in `status.json`: the next
+/// start resumes from the latest checkpoint and does not take the run for a killed one.
+#[test]
+fn a_second_ctrl_c_leaves_at_once_and_the_run_is_not_taken_for_killed() {
+    let dir = tempfile::tempdir().unwrap();
+    // A long evaluation in the second iteration, so that the first Ctrl-C cannot end it.
+    let mut c = config("Pendulum-v1", 4, 1);
+    c.eval_every = 2 * c.batch_size() as u64;
+    c.eval_episodes = 100_000;
+    let cfg = write_config(dir.path(), &c);
+    let run = dir.path().join("run");
+    let child = Command::new(env!("CARGO_BIN_EXE_critic"))
+        .args([
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            run.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    while rows_logged(&run) < 1
+        || critic::run::checkpoint::latest(&run)
+            .ok()
+            .flatten()
+            .is_none()
+    {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    for _ in 0..2 {
+        // SAFETY: signalling our own child.
+        unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("interrupted twice"), "{err}");
+    let status = critic::run::read_status(&run).unwrap();
+    assert_eq!(status.state, critic::run::RunState::Stopped);
+    assert_eq!(status.checkpoint_iteration, 1);
+    assert!(
+        status.notes.iter().any(|n| n.contains("interrupted twice")),
+        "{:?}",
+        status.notes
+    );
+    assert!(!critic::run::was_killed(&run));
+}
+
 fn rows_logged(run: &Path) -> usize {
     std::fs::read_to_string(run.join("progress.csv"))
         .map_or(0, |t| t.lines().count().saturating_sub(1))

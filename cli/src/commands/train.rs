@@ -205,8 +205,7 @@ fn stop_within_grace_once_asked(run_dir: PathBuf) {
             std::thread::sleep(std::time::Duration::from_millis(50));
         }
         std::thread::sleep(STOP_GRACE);
-        let status = critic::run::read_status(&run_dir);
-        let at = status.as_ref().map_or(0, |s| s.checkpoint_iteration);
+        let at = critic::run::read_status(&run_dir).map_or(0, |s| s.checkpoint_iteration);
         eprintln!(
             "\nthe iteration under way did not end within {} s of the stop request: leaving it; \
              {} keeps its latest complete checkpoint (iteration {at}); continue with `critic \
@@ -215,22 +214,35 @@ fn stop_within_grace_once_asked(run_dir: PathBuf) {
             run_dir.display(),
             run_dir.display()
         );
-        if let Some(mut status) = status.filter(|s| s.state == critic::run::RunState::Running) {
-            status.state = critic::run::RunState::Stopped;
-            status.notes.push(format!(
+        mark_stopped(
+            &run_dir,
+            format!(
                 "stopped during a long iteration, {} s after the stop request; the iterations \
                  after the checkpoint (iteration {at}) are trained again on resume",
                 STOP_GRACE.as_secs()
-            ));
-            if let Ok(json) = serde_json::to_string_pretty(&status) {
-                let _ = critic::run::checkpoint::write_durably(
-                    &run_dir.join(critic::run::STATUS_FILE),
-                    json.as_bytes(),
-                );
-            }
-        }
+            ),
+        );
         std::process::exit(130);
     });
+}
+
+/// Marks the run in `run_dir` `stopped` in `status.json`, at its latest complete checkpoint
+/// (which the next `--resume` continues from), with `note`, when it says `running`: a run that
+/// leaves without saving is then not taken for a killed one (see `critic::run::was_killed`).
+fn mark_stopped(run_dir: &std::path::Path, note: String) {
+    let Some(mut status) =
+        critic::run::read_status(run_dir).filter(|s| s.state == critic::run::RunState::Running)
+    else {
+        return;
+    };
+    status.state = critic::run::RunState::Stopped;
+    status.notes.push(note);
+    if let Ok(json) = serde_json::to_string_pretty(&status) {
+        let _ = critic::run::checkpoint::write_durably(
+            &run_dir.join(critic::run::STATUS_FILE),
+            json.as_bytes(),
+        );
+    }
 }
 
 /// For a run started by `critic sweep` (locally or as a Slurm task): stop (with a checkpoint)
@@ -294,11 +306,20 @@ pub fn main() -> Result<()> {
 
     let stop = &STOP;
     stop_within_grace_once_asked(out.clone());
+    let run_dir = out.clone();
     ctrlc::set_handler(move || {
         if STOP.swap(true, Ordering::SeqCst) {
             eprintln!(
                 "\ninterrupted twice: exiting now; the run folder keeps its latest complete \
                  checkpoint, if it has one yet"
+            );
+            let at = critic::run::read_status(&run_dir).map_or(0, |s| s.checkpoint_iteration);
+            mark_stopped(
+                &run_dir,
+                format!(
+                    "interrupted twice (a second Ctrl-C), so left at once without saving; the \
+                     iterations after the checkpoint (iteration {at}) are trained again on resume"
+                ),
             );
             std::process::exit(130);
         }
