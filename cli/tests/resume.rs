@@ -455,17 +455,15 @@ fn two_processes_on_one_out_folder_never_mix() {
     assert_eq!(rows(&run).len(), 5);
 }
 
-/// A stop request during a very long iteration (here an evaluation of 100,000 episodes) is
-/// honoured within the grace of a few seconds, keeping the latest complete checkpoint.
-#[test]
-fn a_stop_during_a_long_evaluation_is_honoured_within_the_grace() {
-    let dir = tempfile::tempdir().unwrap();
-    // Pendulum's episodes always take 200 steps: 20M steps of evaluation.
+/// Starts a run whose second iteration evaluates for a very long time (100,000 Pendulum
+/// episodes: 20M steps), and returns once its first iteration is logged and checkpointed and the
+/// second is under way: the child and its run folder.
+fn start_a_long_evaluation(dir: &Path) -> (std::process::Child, PathBuf) {
     let mut c = config("Pendulum-v1", 4, 1);
     c.eval_every = 2 * c.batch_size() as u64;
     c.eval_episodes = 100_000;
-    let cfg = write_config(dir.path(), &c);
-    let run = dir.path().join("run");
+    let cfg = write_config(dir, &c);
+    let run = dir.join("run");
     let child = Command::new(env!("CARGO_BIN_EXE_critic"))
         .args([
             "--config",
@@ -477,7 +475,6 @@ fn a_stop_during_a_long_evaluation_is_honoured_within_the_grace() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    // The first iteration is logged and checkpointed; the second evaluates for a long time.
     while rows_logged(&run) < 1
         || critic::run::checkpoint::latest(&run)
             .ok()
@@ -487,6 +484,15 @@ fn a_stop_during_a_long_evaluation_is_honoured_within_the_grace() {
         std::thread::sleep(std::time::Duration::from_millis(5));
     }
     std::thread::sleep(std::time::Duration::from_millis(500));
+    (child, run)
+}
+
+/// A stop request during a very long iteration (here an evaluation of 100,000 episodes) is
+/// honoured within the grace of a few seconds, keeping the latest complete checkpoint.
+#[test]
+fn a_stop_during_a_long_evaluation_is_honoured_within_the_grace() {
+    let dir = tempfile::tempdir().unwrap();
+    let (child, run) = start_a_long_evaluation(dir.path());
     let asked = std::time::Instant::now();
     // SAFETY: signalling our own child.
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
@@ -507,32 +513,8 @@ fn a_stop_during_a_long_evaluation_is_honoured_within_the_grace() {
 #[test]
 fn a_second_ctrl_c_leaves_at_once_and_the_run_is_not_taken_for_killed() {
     let dir = tempfile::tempdir().unwrap();
-    // A long evaluation in the second iteration, so that the first Ctrl-C cannot end it.
-    let mut c = config("Pendulum-v1", 4, 1);
-    c.eval_every = 2 * c.batch_size() as u64;
-    c.eval_episodes = 100_000;
-    let cfg = write_config(dir.path(), &c);
-    let run = dir.path().join("run");
-    let child = Command::new(env!("CARGO_BIN_EXE_critic"))
-        .args([
-            "--config",
-            cfg.to_str().unwrap(),
-            "--out",
-            run.to_str().unwrap(),
-        ])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    while rows_logged(&run) < 1
-        || critic::run::checkpoint::latest(&run)
-            .ok()
-            .flatten()
-            .is_none()
-    {
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
-    std::thread::sleep(std::time::Duration::from_millis(500));
+    // The first Ctrl-C cannot end the long evaluation before the second comes.
+    let (child, run) = start_a_long_evaluation(dir.path());
     for _ in 0..2 {
         // SAFETY: signalling our own child.
         unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
