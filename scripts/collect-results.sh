@@ -9,7 +9,8 @@
 # config.toml and its progress.csv compressed (progress.csv.gz, `gzip -9n`: the same bytes for
 # the same file); no checkpoints, weights, events files or logs. Runs not finished are named
 # and left out. Run it again once more have finished: it replaces INTO/runs/SWEEP for each
-# SWEEP given. The figures are `critic plot INTO/runs --out INTO`, with plot's defaults.
+# SWEEP given. The figures are `critic plot INTO/runs --out INTO`, with plot's defaults; with
+# no finished run at all, nothing is drawn (and no empty INTO is left).
 #
 # CRITIC_BIN: the critic binary (default: $CARGO_TARGET_DIR/release/critic, else
 # target/release/critic, as `cargo build --release` leaves it).
@@ -74,4 +75,10 @@ for i in "${!sweeps[@]}"; do
     echo "collect-results.sh: $sweep: left out ${#left[@]} runs that have not finished: ${left[*]}"
   fi
 done
+if [ -z "$(ls -A "$into/runs")" ]; then
+  # Nothing finished yet: no study folder to draw (and none left behind, empty).
+  rmdir "$into/runs" && rmdir "$into" 2>/dev/null || true
+  echo "collect-results.sh: no finished runs for $into yet; nothing drawn"
+  exit 0
+fi
 "$bin" plot "$into/runs" --out "$into"
