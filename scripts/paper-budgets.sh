@@ -3,11 +3,11 @@
 # side (one core each), then `collect-results.sh` into docs/results:
 #
 #   A: the learning-rate study (Hopper-v5, 1M env steps, VPG-50 and PPO, policy_lr = value_lr =
-#      1e-4, 3e-4, 7e-4, 1e-3, 3e-3), then HalfCheetah-v5 at 10M (VPG-100, PPO), then VPG-100
-#      there without gradient clipping (seed 1), then the same as the second with GAE lambda 1.0,
-#      then the second's seeds 4 and 5;
-#   B: Hopper-v5 and Walker2d-v5 at 5M (VPG-100, PPO), then VPG-100 there without gradient
-#      clipping, then the same as the first with GAE lambda 1.0, then the first's seeds 4 and 5.
+#      1e-4, 3e-4, 7e-4, 1e-3, 3e-3), then HalfCheetah-v5 at 10M (VPG-100, PPO), then the same
+#      with GAE lambda 1.0, then VPG-100 there without gradient clipping (seed 1), then the
+#      second's seeds 4 and 5;
+#   B: Hopper-v5 and Walker2d-v5 at 5M (VPG-100, PPO), then the same with GAE lambda 1.0, then
+#      VPG-100 there without gradient clipping, then the first's seeds 4 and 5.
 #
 # The runs without clipping (max_grad_norm=inf) check one difference between the paper's table,
 # which the presets follow (clip both networks' gradients to L2 norm 1.0), and the paper's
@@ -38,10 +38,10 @@ chain_a() {
   done
   "$bin" sweep --envs HalfCheetah --algos vpg:100,ppo --total-steps 10000000 "${common[@]}" "${seeds[@]}" \
     --out "$OUT/paper-10m-cheetah"
-  "$bin" sweep --envs HalfCheetah --algos vpg:100 --total-steps 10000000 --set max_grad_norm=inf \
-    "${common[@]}" --seeds 1 --out "$OUT/no-clip-10m-cheetah"
   "$bin" sweep --envs HalfCheetah --algos vpg:100,ppo --total-steps 10000000 \
     --set gae_lambda=1.0 "${common[@]}" "${seeds[@]}" --out "$OUT/gae1-10m-cheetah"
+  "$bin" sweep --envs HalfCheetah --algos vpg:100 --total-steps 10000000 --set max_grad_norm=inf \
+    "${common[@]}" --seeds 1 --out "$OUT/no-clip-10m-cheetah"
   "$bin" sweep --envs HalfCheetah --algos vpg:100,ppo --total-steps 10000000 "${common[@]}" \
     --seeds 4-5 --out "$OUT/paper-10m-cheetah-seeds4-5"
 }
@@ -49,10 +49,10 @@ chain_a() {
 chain_b() {
   "$bin" sweep --envs Hopper,Walker2d --algos vpg:100,ppo --total-steps 5000000 "${common[@]}" "${seeds[@]}" \
     --out "$OUT/paper-5m-hopper-walker"
-  "$bin" sweep --envs Hopper,Walker2d --algos vpg:100 --total-steps 5000000 \
-    --set max_grad_norm=inf "${common[@]}" "${seeds[@]}" --out "$OUT/no-clip-5m-hopper-walker"
   "$bin" sweep --envs Hopper,Walker2d --algos vpg:100,ppo --total-steps 5000000 \
     --set gae_lambda=1.0 "${common[@]}" "${seeds[@]}" --out "$OUT/gae1-5m-hopper-walker"
+  "$bin" sweep --envs Hopper,Walker2d --algos vpg:100 --total-steps 5000000 \
+    --set max_grad_norm=inf "${common[@]}" "${seeds[@]}" --out "$OUT/no-clip-5m-hopper-walker"
   "$bin" sweep --envs Hopper,Walker2d --algos vpg:100,ppo --total-steps 5000000 "${common[@]}" \
     --seeds 4-5 --out "$OUT/paper-5m-hopper-walker-seeds4-5"
 }
