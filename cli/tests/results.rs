@@ -210,6 +210,19 @@ fn a_learning_rate_study_is_drawn_tabled_collected_and_regenerated() {
         "{stdout}"
     );
     assert!(!again.join("runs/lr-0.0003/vpg5-CartPole-v1-seed1").exists());
+
+    // With no run finished, nothing is drawn and no empty study folder is left.
+    for run in std::fs::read_dir(sweeps[0].join("runs")).unwrap() {
+        let status = run.unwrap().path().join("status.json");
+        let text = std::fs::read_to_string(&status).unwrap();
+        std::fs::write(&status, text.replace("\"finished\"", "\"running\"")).unwrap();
+    }
+    let none = tmp.path().join("none");
+    let args = [sweeps[0].to_str().unwrap(), "--into", none.to_str().unwrap()];
+    let (code, stdout, stderr) = script("collect-results.sh", &args, &[]);
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    assert!(stdout.contains("no finished runs"), "{stdout}");
+    assert!(!none.exists());
 }
 
 /// Hopper runs of the paper's settings (and one that is not), with progress.csv replaced by
