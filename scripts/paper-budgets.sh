@@ -31,30 +31,29 @@ common=(--jobs 1 --no-plot)
 seeds=(--seeds "$SEEDS")
 rates=(0.0001 0.0003 0.0007 0.001 0.003)
 
+# The studies at the paper's budgets for ENVS at STEPS env steps, in folders named after NAME:
+# the main table, the same with GAE lambda 1.0, VPG-100 without gradient clipping (seeds
+# NOCLIP_SEEDS), then the main table's seeds 4 and 5.
+budget_studies() {
+  local envs=$1 steps=$2 name=$3 noclip_seeds=$4
+  local grid=(--envs "$envs" --algos vpg:100,ppo --total-steps "$steps")
+  "$bin" sweep "${grid[@]}" "${common[@]}" "${seeds[@]}" --out "$OUT/paper-$name"
+  "$bin" sweep "${grid[@]}" --set gae_lambda=1.0 "${common[@]}" "${seeds[@]}" --out "$OUT/gae1-$name"
+  "$bin" sweep --envs "$envs" --algos vpg:100 --total-steps "$steps" --set max_grad_norm=inf \
+    "${common[@]}" --seeds "$noclip_seeds" --out "$OUT/no-clip-$name"
+  "$bin" sweep "${grid[@]}" "${common[@]}" --seeds 4-5 --out "$OUT/paper-$name-seeds4-5"
+}
+
 chain_a() {
   for lr in "${rates[@]}"; do
     "$bin" sweep --envs Hopper --algos vpg:50,ppo --total-steps 1000000 \
       --set policy_lr=$lr --set value_lr=$lr "${common[@]}" "${seeds[@]}" --out "$OUT/lr-hopper-1m-$lr"
   done
-  "$bin" sweep --envs HalfCheetah --algos vpg:100,ppo --total-steps 10000000 "${common[@]}" "${seeds[@]}" \
-    --out "$OUT/paper-10m-cheetah"
-  "$bin" sweep --envs HalfCheetah --algos vpg:100,ppo --total-steps 10000000 \
-    --set gae_lambda=1.0 "${common[@]}" "${seeds[@]}" --out "$OUT/gae1-10m-cheetah"
-  "$bin" sweep --envs HalfCheetah --algos vpg:100 --total-steps 10000000 --set max_grad_norm=inf \
-    "${common[@]}" --seeds 1 --out "$OUT/no-clip-10m-cheetah"
-  "$bin" sweep --envs HalfCheetah --algos vpg:100,ppo --total-steps 10000000 "${common[@]}" \
-    --seeds 4-5 --out "$OUT/paper-10m-cheetah-seeds4-5"
+  budget_studies HalfCheetah 10000000 10m-cheetah 1
 }
 
 chain_b() {
-  "$bin" sweep --envs Hopper,Walker2d --algos vpg:100,ppo --total-steps 5000000 "${common[@]}" "${seeds[@]}" \
-    --out "$OUT/paper-5m-hopper-walker"
-  "$bin" sweep --envs Hopper,Walker2d --algos vpg:100,ppo --total-steps 5000000 \
-    --set gae_lambda=1.0 "${common[@]}" "${seeds[@]}" --out "$OUT/gae1-5m-hopper-walker"
-  "$bin" sweep --envs Hopper,Walker2d --algos vpg:100 --total-steps 5000000 \
-    --set max_grad_norm=inf "${common[@]}" "${seeds[@]}" --out "$OUT/no-clip-5m-hopper-walker"
-  "$bin" sweep --envs Hopper,Walker2d --algos vpg:100,ppo --total-steps 5000000 "${common[@]}" \
-    --seeds 4-5 --out "$OUT/paper-5m-hopper-walker-seeds4-5"
+  budget_studies Hopper,Walker2d 5000000 5m-hopper-walker "$SEEDS"
 }
 
 collect() {
