@@ -218,7 +218,11 @@ fn a_learning_rate_study_is_drawn_tabled_collected_and_regenerated() {
         std::fs::write(&status, text.replace("\"finished\"", "\"running\"")).unwrap();
     }
     let none = tmp.path().join("none");
-    let args = [sweeps[0].to_str().unwrap(), "--into", none.to_str().unwrap()];
+    let args = [
+        sweeps[0].to_str().unwrap(),
+        "--into",
+        none.to_str().unwrap(),
+    ];
     let (code, stdout, stderr) = script("collect-results.sh", &args, &[]);
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     assert!(stdout.contains("no finished runs"), "{stdout}");
