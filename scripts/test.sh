@@ -17,6 +17,9 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
+# Formatting first: it takes a second and fails before any build.
+cargo fmt --all -- --check
+
 bash scripts/setup-python.sh
 export CRITIC_VENV="$PWD/.venv"
 # Mesa's llvmpipe (the wgpu tests' device) adds its reductions in an order that changes with
