@@ -4,8 +4,9 @@
 # Starts the cluster in a temporary folder: Debian's slurm-wlm and munge (installed when
 # missing, as root with apt-get), a generated slurm.conf, munged, slurmctld and slurmd (each
 # daemon in its own session, stopped by PID at the end, also on failure). Then runs the tests
-# with SLURM_CONF set; without it they print SKIPPED. Without root or apt-get this script prints
-# SKIPPED with the reason and exits 0.
+# with SLURM_CONF set (they are #[ignore]d in a plain cargo test: this script passes --ignored).
+# Without root or apt-get this script prints SKIPPED with the reason (also into
+# $CRITIC_SKIP_LOG, where scripts/test.sh collects skips) and exits 0.
 #
 # Usage: bash scripts/slurm-test.sh [FEATURES]   (scripts/test.sh passes its own features, so
 # that the test build shares the suite's)
@@ -14,7 +15,9 @@ cd "$(dirname "${BASH_SOURCE[0]}")/.."
 features="${1:-ndarray,wgpu,fault-injection}"
 
 skip() {
-  echo "SKIPPED: the Slurm tests: $*"
+  local line="SKIPPED [slurm] the Slurm tests: $*"
+  echo "$line"
+  if [ -n "${CRITIC_SKIP_LOG:-}" ]; then echo "$line" >> "$CRITIC_SKIP_LOG"; fi
   exit 0
 }
 
@@ -100,4 +103,4 @@ done
 sinfo -h -o %t | grep -q idle || { tail -20 "$dir"/log/*; skip "the test cluster's node did not come up"; }
 echo "slurm-test.sh: a one-node cluster ($node, $cpus CPUs) is up; SLURM_CONF=$SLURM_CONF"
 
-cargo test --release --workspace --features "$features" --test slurm -- --test-threads 1 --nocapture
+cargo test --release --workspace --features "$features" --test slurm -- --ignored --test-threads 1 --nocapture

@@ -14,8 +14,40 @@
 # are tested (wgpu on Mesa's software Vulkan driver, installed here when missing and the machine
 # allows it; otherwise its tests print SKIPPED with the reason), and `cuda` is type-checked
 # (DOCS_RS=1 keeps CubeCL's build script from downloading LLVM).
+#
+# `cargo test` runs with --no-fail-fast, so that one failing test binary does not hide the
+# others' results. A test that cannot run here prints `SKIPPED [component] ...` and passes;
+# each such line also goes to $CRITIC_SKIP_LOG (tests/support/skip.rs), and the script lists
+# them all at its end, whether it passed or failed. As root, where this script and
+# setup-python.sh install Vulkan, OpenGL, Slurm and the venv themselves (and can mount tmpfs), a
+# skip of any of those components fails the run: it means an install went wrong.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+# The components a root run provides itself: skipping one of them is a failure.
+provided="vulkan opengl slurm tensorboard tmpfs"
+export CRITIC_SKIP_LOG
+CRITIC_SKIP_LOG=$(mktemp /tmp/critic-skips.XXXXXX)
+list_skips() {
+  local n
+  n=$(wc -l < "$CRITIC_SKIP_LOG")
+  echo "scripts/test.sh: $n skipped test part(s)"
+  sed 's/^/  /' "$CRITIC_SKIP_LOG"
+}
+trap 'status=$?; list_skips; rm -f "$CRITIC_SKIP_LOG"; exit $status' EXIT
+# Fails the run, as root, when a provided component was skipped.
+check_skips() {
+  [ "$(id -u)" = 0 ] || return 0
+  local missing=""
+  for c in $provided; do
+    if grep -q "^SKIPPED \[$c\]" "$CRITIC_SKIP_LOG"; then missing="$missing $c"; fi
+  done
+  if [ -n "$missing" ]; then
+    echo "scripts/test.sh: running as root, yet tests skipped for want of:$missing" \
+      "(this script installs them as root; see the SKIPPED lines below)" >&2
+    exit 1
+  fi
+}
 
 # Formatting first: it takes a second and fails before any build.
 cargo fmt --all -- --check
@@ -42,7 +74,7 @@ fi
 
 # fault-injection: the crash-safety tests kill runs at exact points (src/fault.rs).
 features="ndarray,wgpu,fault-injection"
-cargo test --release --workspace --features "$features"
+cargo test --release --workspace --features "$features" --no-fail-fast
 # The committed results regenerate from their committed runs, byte for byte (only plotting).
 bash scripts/check-results.sh
 # Without the default features too, so that the code without Python and without the other
@@ -97,4 +129,5 @@ out=$(mktemp -d)
 msg=$("$bin" --env Hopper --total-steps 2048 --out "$out/h" 2>&1) || { echo "$msg" >&2; exit 1; }
 grep -q "env Hopper-v5: native MuJoCo" <<<"$msg" || { echo "not the native build: $msg" >&2; exit 1; }
 rm -rf "$out"
+check_skips
 echo "scripts/test.sh: all checks passed"

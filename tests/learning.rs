@@ -1,5 +1,12 @@
-//! Learning is verified, not assumed: VPG-50 and PPO train the pure-Rust envs from their
-//! presets (`configs/`) with a fixed seed and must reach a return threshold.
+//! Learning is verified, not assumed: VPG-50 and PPO train the pure-Rust envs (and native
+//! Hopper) from their presets (`configs/`) and must reach a return threshold.
+//!
+//! A seed's path depends on the CPU's rounding (docs/checkpoints.md, "Across machines"), so a
+//! test never rests on one seed: each trains seeds 1 to 3 (1 to 5 for VPG-50 on Pendulum) and
+//! asserts the **median** over them, with thresholds below the worst of 10 seeds measured on the
+//! reference machine (CONTRIBUTING.md has the distributions). To measure a setting again,
+//! `CRITIC_LEARNING_SEEDS=1-10 cargo test --release --test learning -- --nocapture` prints
+//! each seed's result.
 //!
 //! Thresholds: CartPole-v1's maximum is 500; Pendulum-v1's random policy scores about -1200
 //! to -1500 and a good one about -150 to -200. Acrobot-v1 gives -500 when it never swings up;
@@ -7,87 +14,99 @@
 
 mod common;
 
+use common::{SeedResults, over_seeds};
 use critic::TrainConfig;
 
-/// Trains the preset for `algo` on `env`; returns the mean return of the last 20 training
-/// episodes and the final deterministic evaluation's mean return.
-fn train(algo: &str, env: &str) -> (f64, f64) {
-    train_seeded(algo, env, 1)
-}
+/// The seeds a learning test trains.
+const SEEDS: [u64; 3] = [1, 2, 3];
+/// The seeds of the most seed-sensitive setting (VPG-50 on Pendulum).
+const FIVE_SEEDS: [u64; 5] = [1, 2, 3, 4, 5];
+/// VPG-50's budget on Pendulum: three times the preset's 200k, which too many seeds need.
+const PENDULUM_VPG_STEPS: u64 = 600_000;
 
-/// [`train`] with another seed.
-fn train_seeded(algo: &str, env: &str, seed: u64) -> (f64, f64) {
-    let mut config = TrainConfig::preset(algo, env).unwrap();
-    config.seed = seed;
-    common::train(config)
+/// Trains the preset for `algo` on `env` (with `total_steps` when given) over `seeds`.
+fn train_preset(
+    name: &'static str,
+    (algo, env): (&str, &str),
+    total_steps: Option<u64>,
+    seeds: &[u64],
+) -> SeedResults {
+    over_seeds(name, seeds, |seed| {
+        let mut config = TrainConfig::preset(algo, env).unwrap();
+        config.seed = seed;
+        if let Some(steps) = total_steps {
+            config.total_steps = steps;
+        }
+        common::train(config)
+    })
 }
 
 #[test]
 fn vpg_50_balances_cartpole() {
-    let (recent, eval) = train("vpg", "CartPole-v1");
-    assert!(
-        recent >= 475.0 && eval >= 475.0,
-        "recent return {recent}, eval {eval}"
-    );
+    train_preset(
+        "vpg_50_balances_cartpole",
+        ("vpg", "CartPole-v1"),
+        None,
+        &SEEDS,
+    )
+    .assert_medians(450.0, 450.0);
 }
 
 #[test]
 fn ppo_balances_cartpole() {
-    let (recent, eval) = train("ppo", "CartPole-v1");
-    assert!(
-        recent >= 475.0 && eval >= 475.0,
-        "recent return {recent}, eval {eval}"
-    );
+    train_preset(
+        "ppo_balances_cartpole",
+        ("ppo", "CartPole-v1"),
+        None,
+        &SEEDS,
+    )
+    .assert_medians(350.0, 400.0);
 }
 
+/// The most seed-sensitive setting. At the preset's 200k steps, 4 of seeds 1 to 10 are still near
+/// -1200 (training -645 to -1198); at 600k, 9 of 10 train at -417 or better. The deterministic
+/// evaluation swings between checkpoints of the same seed (seed 7: -290 at 400k, -1001 at 600k),
+/// so the median is over five seeds and its evaluation threshold only tells a policy that learnt
+/// from one that never did.
 #[test]
 fn vpg_50_swings_up_pendulum() {
-    let (recent, eval) = train("vpg", "Pendulum-v1");
-    assert!(
-        recent >= -400.0 && eval >= -400.0,
-        "recent return {recent}, eval {eval}"
-    );
+    train_preset(
+        "vpg_50_swings_up_pendulum",
+        ("vpg", "Pendulum-v1"),
+        Some(PENDULUM_VPG_STEPS),
+        &FIVE_SEEDS,
+    )
+    .assert_medians(-600.0, -1100.0);
 }
 
-/// PPO on Pendulum at the paper's settings is the most seed-sensitive of these runs. Since
-/// the values are computed in one batched critic forward after the rollout (instead of one
-/// forward per step, which rounds differently in the last bits), seeds 1 to 4 end at recent
-/// returns of -491, -1032, -245 and -214 after 200k steps (evaluations -741, -861, -460 and
-/// -620); before that change, seeds 1 to 3 reached -693, -289 and -241 (evaluations of seeds
-/// 2 and 3: -395 and -424). The test uses seed 3 (it used seed 2 before the change); a broken
-/// trainer stays near -1200.
 #[test]
 fn ppo_swings_up_pendulum() {
-    let (recent, eval) = train_seeded("ppo", "Pendulum-v1", 3);
-    assert!(
-        recent >= -400.0 && eval >= -500.0,
-        "recent return {recent}, eval {eval}"
-    );
+    train_preset(
+        "ppo_swings_up_pendulum",
+        ("ppo", "Pendulum-v1"),
+        None,
+        &SEEDS,
+    )
+    .assert_medians(-550.0, -750.0);
 }
 
 #[test]
 fn ppo_swings_up_acrobot() {
-    let (recent, eval) = train("ppo", "Acrobot-v1");
-    assert!(
-        recent >= -150.0 && eval >= -150.0,
-        "recent return {recent}, eval {eval}"
-    );
+    train_preset("ppo_swings_up_acrobot", ("ppo", "Acrobot-v1"), None, &SEEDS)
+        .assert_medians(-200.0, -400.0);
 }
 
-/// VPG-50 on the native MuJoCo Hopper-v5, seed 1, the preset's settings, 200k steps (about 30 s
-/// on the 2-core machine). On the reference machine the mean training return climbs from about
-/// 20 in the first iterations to 333 over the last 20 episodes, and the final evaluation is 337
-/// (episodes of about 154 steps); a policy that never learns stays near 20 to 100. The
-/// thresholds leave room for other CPUs, whose matmul kernels round differently.
+/// VPG-50 on the native MuJoCo Hopper-v5, the preset's settings, 200k steps (about 30 s a seed
+/// on the 2-core machine). The mean training return climbs from about 20 in the first
+/// iterations; a policy that never learns stays near 20 to 100.
 #[cfg(feature = "mujoco")]
 #[test]
 fn vpg_50_starts_hopping_on_native_hopper() {
-    let mut config = TrainConfig::preset("vpg", "Hopper").unwrap();
-    config.seed = 1;
-    config.total_steps = 204_800;
-    let (recent, eval) = common::train(config);
-    assert!(
-        recent >= 200.0 && eval >= 200.0,
-        "recent return {recent}, eval {eval}"
-    );
+    train_preset(
+        "vpg_50_starts_hopping_on_native_hopper",
+        ("vpg", "Hopper"),
+        Some(204_800),
+        &SEEDS,
+    )
+    .assert_medians(200.0, 200.0);
 }

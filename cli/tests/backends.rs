@@ -7,6 +7,9 @@
 //! adapter (`apt-get install mesa-vulkan-drivers` gives one).
 #![allow(unused)]
 
+#[path = "../../tests/support/skip.rs"]
+mod skip;
+
 #[path = "../../tests/common/mod.rs"]
 mod common;
 
@@ -71,8 +74,10 @@ mod wgpu {
             .map(|d| d.flatten().count())
             .unwrap_or(0);
         if icds == 0 {
-            println!(
-                "SKIPPED {test}: no Vulkan driver installed (apt-get install mesa-vulkan-drivers)"
+            super::skip::skipped(
+                "vulkan",
+                test,
+                "no Vulkan driver installed (apt-get install mesa-vulkan-drivers)",
             );
             return false;
         }

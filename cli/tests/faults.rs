@@ -1,6 +1,9 @@
 //! Bad input and faults, tried as a new user would: each gets a clear error, and nothing a
 //! user saved is lost or left half-written.
 
+#[path = "../../tests/support/skip.rs"]
+mod skip;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::AtomicBool;
@@ -300,7 +303,11 @@ fn a_full_disk_or_a_read_only_folder_fails_cleanly_and_a_copy_resumes() {
     let dir = tempfile::tempdir().unwrap();
     let small = dir.path().join("small");
     if let Err(why) = mount_tmpfs(&small, "size=300k") {
-        println!("SKIPPED a_full_disk_or_a_read_only_folder_fails_cleanly: no tmpfs mount ({why})");
+        skip::skipped(
+            "tmpfs",
+            "a_full_disk_or_a_read_only_folder_fails_cleanly",
+            &format!("no tmpfs mount ({why})"),
+        );
         return;
     }
     let mut config = TrainConfig::preset("vpg", "CartPole-v1").unwrap();
@@ -341,7 +348,11 @@ fn a_full_disk_or_a_read_only_folder_fails_cleanly_and_a_copy_resumes() {
 
     let ro = dir.path().join("ro");
     if let Err(why) = mount_tmpfs(&ro, "ro,size=64k") {
-        println!("SKIPPED the read-only part: {why}");
+        skip::skipped(
+            "tmpfs",
+            "a_full_disk_or_a_read_only_folder_fails_cleanly (its read-only part)",
+            &why,
+        );
         return;
     }
     let out = critic_cli(&[

@@ -3,6 +3,9 @@
 //! requirements.txt (`bash scripts/setup-python.sh`, which `scripts/test.sh` runs).
 #![cfg(all(feature = "gymnasium", feature = "mujoco"))]
 
+#[path = "../../tests/support/skip.rs"]
+mod skip;
+
 use std::process::Command;
 
 #[test]
@@ -77,7 +80,11 @@ fn short_run(env: &str, announces: &str) {
         libs.contains("libEGL.so.1") || libs.contains("libOSMesa")
     });
     if !gl {
-        println!("SKIPPED the Hopper recording: no EGL or OSMesa library here: {stderr}");
+        skip::skipped(
+            "opengl",
+            "the Hopper recording",
+            &format!("no EGL or OSMesa library here: {stderr}"),
+        );
         return;
     }
     assert!(output.status.success(), "{stderr}");

@@ -1,21 +1,28 @@
 //! `critic sweep --launcher slurm` against a real Slurm: `scripts/slurm-test.sh` starts a
-//! one-node cluster and runs these tests with `SLURM_CONF` set; without it they print SKIPPED.
+//! one-node cluster and runs these tests with `SLURM_CONF` set. They need that cluster, so they
+//! are `#[ignore]`d in a plain `cargo test`; run with `--ignored` and no `SLURM_CONF`, they fail.
 //!
 //! Each compares a sweep's runs through Slurm with the same grid run by the local launcher:
 //! `progress.csv` rows (timing columns aside) and checkpoint files must be equal, also for a
 //! task cancelled with SIGTERM and requeued, and for one stopped by its time limit.
 
+#[path = "../../tests/support/skip.rs"]
+mod skip;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// Whether a test cluster is there; prints SKIPPED when not.
-fn cluster() -> bool {
-    let there = std::env::var_os("SLURM_CONF").is_some();
-    if !there {
-        eprintln!("SKIPPED: no SLURM_CONF (run scripts/slurm-test.sh, which starts a cluster)");
-    }
-    there
+/// Makes sure a test cluster is there.
+///
+/// # Panics
+/// Without `SLURM_CONF`, saying how to start one.
+fn cluster() {
+    assert!(
+        std::env::var_os("SLURM_CONF").is_some(),
+        "no SLURM_CONF: run bash scripts/slurm-test.sh, which starts a one-node cluster and runs \
+         these tests against it"
+    );
 }
 
 fn critic(args: &[&str]) -> (bool, String, String) {
@@ -139,10 +146,9 @@ fn run_sweep(args: &[String]) -> (bool, String, String) {
 }
 
 #[test]
+#[ignore = "needs a Slurm cluster: bash scripts/slurm-test.sh"]
 fn a_grid_through_slurm_equals_the_local_grid_and_a_rerun_submits_nothing() {
-    if !cluster() {
-        return;
-    }
+    cluster();
     let tmp = tempfile::tempdir().unwrap();
     let (local, remote) = (tmp.path().join("local"), tmp.path().join("slurm"));
     let (ok, _, err) = run_sweep(&grid(
@@ -223,10 +229,9 @@ fn release(task: &str) {
 }
 
 #[test]
+#[ignore = "needs a Slurm cluster: bash scripts/slurm-test.sh"]
 fn a_task_cancelled_with_sigterm_or_past_its_time_limit_is_requeued_and_ends_as_if_uninterrupted() {
-    if !cluster() {
-        return;
-    }
+    cluster();
     let tmp = tempfile::tempdir().unwrap();
     // About a minute of training on the 2-core machine: longer than what the time limit below
     // leaves before its signal.
@@ -279,7 +284,11 @@ fn a_task_cancelled_with_sigterm_or_past_its_time_limit_is_requeued_and_ends_as_
     // every 30 s, so it comes 10 to 40 s after the start): a checkpoint, a requeue, and the run
     // resumes to the same end.
     if one_run < Duration::from_secs(45) {
-        eprintln!("SKIPPED: the time-limit case: one run takes {one_run:?}, not over the minute");
+        skip::skipped(
+            "timing",
+            "the time-limit case of a_task_cancelled_with_sigterm_...",
+            &format!("one run takes {one_run:?}, not over the minute"),
+        );
         return;
     }
     let limited = tmp.path().join("limited");

@@ -1,6 +1,9 @@
 //! The run folder's TensorBoard event file holds what `progress.csv` holds: checked with the
 //! suite's own reader (every CRC), and with TensorBoard's own `EventAccumulator` in the venv.
 
+#[path = "../../tests/support/skip.rs"]
+mod skip;
+
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
@@ -145,9 +148,10 @@ fn tensorboards_event_accumulator_reads_the_same_scalars() {
         );
     }
     if !has_tensorboard {
-        println!(
-            "SKIPPED tensorboards_event_accumulator_reads_the_same_scalars: no venv with \
-             tensorboard at {venv} (run bash scripts/setup-python.sh)"
+        skip::skipped(
+            "tensorboard",
+            "tensorboards_event_accumulator_reads_the_same_scalars",
+            &format!("no venv with tensorboard at {venv} (run bash scripts/setup-python.sh)"),
         );
         return;
     }

@@ -3,8 +3,11 @@
 //! decodes; envs made without a render mode give `None`.
 //!
 //! Needs the project's venv (`bash scripts/setup-python.sh`). Where no OpenGL backend works
-//! (no EGL or OSMesa library), the rendering tests print `SKIPPED: <reason>` and pass.
+//! (no EGL or OSMesa library), the rendering tests print `SKIPPED [opengl]` with the reason and pass.
 #![cfg(feature = "gymnasium")]
+
+#[path = "../../tests/support/skip.rs"]
+mod skip;
 
 use std::path::Path;
 
@@ -64,7 +67,11 @@ fn hopper_frame(env: &mut GymEnv) -> Option<Frame> {
     match env.render() {
         Ok(frame) => Some(frame.expect("an env made for rendering renders")),
         Err(e) if no_opengl(&e) => {
-            println!("SKIPPED: no OpenGL backend works for MuJoCo on this machine: {e}");
+            skip::skipped(
+                "opengl",
+                "the Hopper frame",
+                &format!("no OpenGL backend works for MuJoCo: {e}"),
+            );
             None
         }
         Err(e) => panic!("{e}"),
@@ -152,7 +159,11 @@ fn make_for_render_by_name_renders_gymnasium_envs() {
     env.reset(Some(0)).unwrap();
     match env.render() {
         Ok(frame) => assert_eq!(frame.map(|f| (f.width, f.height)), Some((480, 480))),
-        Err(e) if no_opengl(&e) => println!("SKIPPED: no OpenGL backend works for MuJoCo: {e}"),
+        Err(e) if no_opengl(&e) => skip::skipped(
+            "opengl",
+            "make_for_render_by_name_renders_gymnasium_envs",
+            &format!("no OpenGL backend works for MuJoCo: {e}"),
+        ),
         Err(e) => panic!("{e}"),
     }
     // Native envs come out as `make` gives them, and render.

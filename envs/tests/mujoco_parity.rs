@@ -1,9 +1,19 @@
 //! The native MuJoCo envs against Gymnasium's Python envs: from the same initial state
 //! (Gymnasium's `set_state(qpos, qvel)` with the native env's), with the same actions, 1,000
-//! steps of observations, rewards, terminated/truncated flags and info values agree bit for bit
-//! (asserted exactly; the largest difference is printed, 0 on the reference machine). Each episode
-//! end resets both envs: the Python env's reset restarts its time limit, then takes the
-//! native env's new initial state.
+//! steps. Each episode end resets both envs: the Python env's reset restarts its time limit,
+//! then takes the native env's new initial state.
+//!
+//! What is compared at which precision, by where Gymnasium's value comes from:
+//! - **Exact** (bit for bit): observations, rewards, terminated/truncated flags and every info
+//!   value but the one below. Both sides compute them with MuJoCo's own arithmetic (the same
+//!   libmujoco) and numpy's elementwise operations and pairwise sums (`np.sum`), whose order is
+//!   fixed in numpy's C code; critic reproduces that order (`numpy_sum`, `sum_of_squares`).
+//! - **Within [`BLAS_ULPS`] ulps**: `distance_from_origin` (Ant, Humanoid), which Gymnasium
+//!   computes with `np.linalg.norm`, the square root of a BLAS `ddot`. OpenBLAS picks its `ddot`
+//!   kernel by CPU (with or without FMA, in another order), so its last bit depends on the CPU:
+//!   one ulp apart on an AVX-512 CPU, equal on the AVX2 one the test was written on.
+//!
+//! The largest differences are printed (`--nocapture`).
 //!
 //! Needs the project's venv (`bash scripts/setup-python.sh`).
 #![cfg(all(feature = "gymnasium", feature = "mujoco"))]
@@ -20,8 +30,23 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 const STEPS: usize = 1000;
-/// Bit for bit: the same libmujoco, the same operations in the same order.
-const TOLERANCE: f64 = 0.0;
+/// The info values Gymnasium computes through BLAS (`np.linalg.norm`), whose rounding depends on
+/// the CPU; everything else must agree exactly.
+const BLAS_FIELDS: [&str; 1] = ["distance_from_origin"];
+/// How many ulps a BLAS-computed value may differ by.
+const BLAS_ULPS: u64 = 4;
+
+/// The distance between `a` and `b` in units in the last place (0 for equal values; huge for
+/// values of opposite sign or a NaN).
+fn ulps(a: f64, b: f64) -> u64 {
+    if a == b {
+        return 0;
+    }
+    if a.is_nan() || b.is_nan() || a.is_sign_negative() != b.is_sign_negative() {
+        return u64::MAX;
+    }
+    a.to_bits().abs_diff(b.to_bits())
+}
 
 struct PyStep {
     obs: Vec<f64>,
@@ -79,7 +104,10 @@ fn py_take_state(env: &Bound<'_, PyAny>, native: &MujocoEnv) {
 struct Worst {
     obs: f64,
     reward: f64,
+    /// Over the exactly compared info values.
     info: f64,
+    /// Over the BLAS-computed info values, in ulps.
+    blas_ulps: u64,
 }
 
 fn compare(id: &str, t: usize, native: &Step, python: &PyStep, worst: &mut Worst) {
@@ -89,17 +117,12 @@ fn compare(id: &str, t: usize, native: &Step, python: &PyStep, worst: &mut Worst
         "{id}: observation length"
     );
     for (i, (a, b)) in native.obs.iter().zip(&python.obs).enumerate() {
-        let d = (a - b).abs();
-        worst.obs = worst.obs.max(d);
-        assert!(
-            d <= TOLERANCE,
-            "{id} step {t}: obs[{i}] native {a} python {b}"
-        );
+        worst.obs = worst.obs.max((a - b).abs());
+        assert!(a == b, "{id} step {t}: obs[{i}] native {a} python {b}");
     }
-    let d = (native.reward - python.reward).abs();
-    worst.reward = worst.reward.max(d);
+    worst.reward = worst.reward.max((native.reward - python.reward).abs());
     assert!(
-        d <= TOLERANCE,
+        native.reward == python.reward,
         "{id} step {t}: reward native {} python {}",
         native.reward,
         python.reward
@@ -118,14 +141,20 @@ fn compare(id: &str, t: usize, native: &Step, python: &PyStep, worst: &mut Worst
         python.info.keys().collect::<Vec<_>>(),
         "{id} step {t}: info keys"
     );
-    for (k, a) in &native.info.values {
-        let d = (a - python.info[k]).abs();
-        worst.info = worst.info.max(d);
-        assert!(
-            d <= TOLERANCE,
-            "{id} step {t}: info {k} native {a} python {}",
-            python.info[k]
-        );
+    for (k, &a) in &native.info.values {
+        let b = python.info[k];
+        let d = ulps(a, b);
+        if BLAS_FIELDS.contains(&k.as_str()) {
+            worst.blas_ulps = worst.blas_ulps.max(d);
+            assert!(
+                d <= BLAS_ULPS,
+                "{id} step {t}: info {k} native {a} python {b}: {d} ulps apart (at most \
+                 {BLAS_ULPS} allowed for a value numpy computes through BLAS)"
+            );
+        } else {
+            worst.info = worst.info.max((a - b).abs());
+            assert!(d == 0, "{id} step {t}: info {k} native {a} python {b}");
+        }
     }
 }
 
@@ -144,6 +173,7 @@ fn parity(id: &str) {
             obs: 0.0,
             reward: 0.0,
             info: 0.0,
+            blas_ulps: 0,
         },
     );
     with_python(|py| {
@@ -168,8 +198,9 @@ fn parity(id: &str) {
         }
     });
     eprintln!(
-        "{id}: {STEPS} steps, {episodes} episode ends; largest differences: obs {:e}, reward {:e}, info {:e}",
-        worst.obs, worst.reward, worst.info
+        "{id}: {STEPS} steps, {episodes} episode ends; largest differences: obs {:e}, reward {:e}, \
+         info {:e}, BLAS-computed info {} ulps",
+        worst.obs, worst.reward, worst.info, worst.blas_ulps
     );
 }
 

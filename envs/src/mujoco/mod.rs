@@ -11,7 +11,8 @@
 //!   layout (Hopper's and Walker2d's velocity clipping to [-10, 10], Ant's clipped contact
 //!   forces, Humanoid's `cinert`, `cvel`, `qfrc_actuator` and `cfrc_ext`), the frame skip
 //!   followed by `mj_rnePostConstraint`, the reset-noise distributions, and the `info` values.
-//!   Sums of squares follow numpy's pairwise summation, so rewards match bit for bit.
+//!   Sums of squares follow numpy's pairwise summation, so rewards match bit for bit; only
+//!   `distance_from_origin`, a BLAS `ddot` in numpy, may differ in its last bits on some CPUs.
 //!   `envs/tests/mujoco_parity.rs` checks 1,000 steps of every env against the Python env.
 //! - **Randomness.** Reset noise comes from the env's own seeded ChaCha8 RNG (as in the
 //!   classic envs), not numpy's PCG64: a seed gives a different initial state than in
