@@ -221,6 +221,13 @@ fn sigterm_saves_a_checkpoint_and_exits_130() {
     stops_with_a_checkpoint_at(&[libc::SIGTERM], false);
 }
 
+/// `timeout` signals the run and then its process group, a service manager may signal it again:
+/// SIGTERM is one stop request however often it comes, never a second Ctrl-C that quits at once.
+#[test]
+fn sigterm_twice_stops_a_run_once_with_a_checkpoint() {
+    stops_with_a_checkpoint_at(&[libc::SIGTERM, libc::SIGTERM], false);
+}
+
 /// A run that `critic sweep` started takes its sweep's death (the kernel's parent-death
 /// signal, which may come several times while the sweep's threads exit) as one request to
 /// stop, never as a user's second Ctrl-C that quits without a checkpoint.
@@ -233,9 +240,14 @@ fn the_sweeps_death_however_often_signalled_stops_a_run_once_with_a_checkpoint()
 
 /// Starts a run (as a sweep's run with `as_sweep_run`), sends it `signals` once it has logged
 /// three rows, and checks that it stops with exit status 130 and a checkpoint at its last row.
+///
+/// The signals come 20 ms apart, so that the kernel does not merge equal ones, and the run's
+/// iterations (500 value steps) are long enough for the later ones to come while it is still
+/// finishing the iteration the first one stopped.
 fn stops_with_a_checkpoint_at(signals: &[i32], as_sweep_run: bool) {
     let dir = tempfile::tempdir().unwrap();
-    let config = config("CartPole-v1", 200, 50);
+    let mut config = config("CartPole-v1", 200, 50);
+    config.algo = critic::Algo::Vpg(critic::Vpg { value_steps: 500 });
     let cfg = write_config(dir.path(), &config);
     let run = dir.path().join("run");
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_critic"));
@@ -265,6 +277,7 @@ fn stops_with_a_checkpoint_at(signals: &[i32], as_sweep_run: bool) {
     for &signal in signals {
         // SAFETY: signalling our own child.
         unsafe { libc::kill(child.id() as i32, signal) };
+        std::thread::sleep(std::time::Duration::from_millis(20));
     }
     let out = child.wait_with_output().unwrap();
     assert_eq!(

@@ -454,7 +454,7 @@ fn sweep_task_runs_one_run_by_index_and_does_nothing_for_a_finished_one() {
     let mut args = vec![
         "sweep",
         "--algos",
-        "vpg:1",
+        "vpg:300",
         "--seeds",
         "1-2",
         "--no-plot",
@@ -486,4 +486,91 @@ fn sweep_task_runs_one_run_by_index_and_does_nothing_for_a_finished_one() {
         critic(&[&args[..], &["--launcher", "slurm", "--dry-run"]].concat());
     assert_eq!(code, 0, "{stderr}");
     assert_eq!(stdout.matches("  finished").count(), 2, "{stdout}");
+}
+
+/// The pids of the processes `pid` started that are still there.
+fn children_of(pid: u32) -> Vec<i32> {
+    std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children"))
+        .unwrap_or_default()
+        .split_whitespace()
+        .map(|p| p.parse().unwrap())
+        .collect()
+}
+
+/// `systemctl stop`, `pkill critic` and a shutdown send SIGTERM to a sweep and its runs at once,
+/// and `timeout` sends the sweep a second one (to it, then to its group). Every run still stops
+/// once, with a checkpoint at its last logged row: its work is kept.
+#[test]
+fn sigterm_to_a_sweep_and_its_runs_together_keeps_every_runs_work() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("sw");
+    let out = dir.to_str().unwrap().to_string();
+    let args = [
+        "sweep",
+        "--envs",
+        "CartPole-v1",
+        "--algos",
+        "vpg:300",
+        "--seeds",
+        "1-2",
+        "--total-steps",
+        "200000",
+        "--set",
+        "num_steps=8",
+        "--jobs",
+        "2",
+        "--no-plot",
+        "--out",
+        &out,
+    ];
+    let runs = [1, 2].map(|s| dir.join(format!("runs/vpg300-CartPole-v1-seed{s}")));
+    let rows = |run: &Path| {
+        std::fs::read_to_string(run.join("progress.csv")).map_or(0, |t| t.lines().count())
+    };
+    let child = Command::new(env!("CARGO_BIN_EXE_critic"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(300);
+    while !runs.iter().all(|r| rows(r) > 3) {
+        assert!(Instant::now() < deadline, "the runs did not start");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let sweep = child.id() as i32;
+    let run_pids = children_of(child.id());
+    assert_eq!(run_pids.len(), 2, "{run_pids:?}");
+    // SAFETY: signalling our own child and its children, which it has not reaped. The signals
+    // come a little apart, as from another process, so that none is merged into another; the
+    // runs' iterations (300 value steps) are long enough to be under way throughout.
+    let pause = || std::thread::sleep(Duration::from_millis(20));
+    unsafe {
+        libc::kill(sweep, libc::SIGTERM);
+        pause();
+        for &p in &run_pids {
+            libc::kill(p, libc::SIGTERM);
+        }
+        pause();
+        libc::kill(sweep, libc::SIGTERM);
+    }
+    let output = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(130), "{stderr}");
+    for run in &runs {
+        let status = critic::run::read_status(run).unwrap();
+        assert_eq!(status.state, critic::run::RunState::Stopped, "{stderr}");
+        assert_eq!(
+            status.checkpoint_iteration,
+            rows(run) as u64 - 1,
+            "{}: the checkpoint is not at the last logged row: {stderr}",
+            run.display()
+        );
+        let log = std::fs::read_to_string(dir.join("logs").join(format!(
+            "{}.log",
+            run.file_name().unwrap().to_str().unwrap()
+        )))
+        .unwrap();
+        assert!(!log.contains("interrupted twice"), "{log}");
+    }
 }

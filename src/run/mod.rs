@@ -292,11 +292,15 @@ pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + S
         }
     }
     let progress = out_dir.join(PROGRESS_FILE);
-    let (log, rows) = CsvLogger::resume(&progress, trainer.iterations_done())?;
+    let (log, rows, damage) = CsvLogger::resume(&progress, trainer.iterations_done())?;
     if rows < trainer.iterations_done() {
+        let why = match damage {
+            Some(damage) => format!("{damage}, so it and the rows after it were dropped"),
+            None => "the rows after it are missing".to_string(),
+        };
         let note = format!(
-            "progress.csv holds {rows} rows but the checkpoint is at iteration {} (rows were \
-             lost, by a power cut say); the missing rows cannot be restored",
+            "progress.csv keeps {rows} good rows but the checkpoint is at iteration {}: {why}; \
+             the missing rows cannot be restored, the run goes on from the checkpoint",
             trainer.iterations_done()
         );
         eprintln!("warning: {note}");

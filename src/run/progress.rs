@@ -88,17 +88,23 @@ impl CsvLogger {
     }
 
     /// Opens an existing `progress.csv` to continue a run from the checkpoint of `iteration`:
-    /// rows after that iteration, and a last row cut short (a crash or a full disk mid-write),
-    /// are dropped, so that the file agrees with the checkpoint. Returns the logger and the
-    /// number of rows kept.
-    pub fn resume(path: &Path, iteration: u64) -> Result<(Self, u64), TrainError> {
-        let text = std::fs::read_to_string(path).unwrap_or_default();
+    /// rows after that iteration are dropped, and so is everything from the first row that is
+    /// damaged (cut short by a crash or a full disk mid-write, not UTF-8, with too few or too
+    /// many fields, out of order), so that the file agrees with the checkpoint as far as its
+    /// good rows go. Returns the logger, the number of rows kept and, when the kept rows end
+    /// before `iteration` because of a damaged row, what was wrong with it.
+    pub fn resume(path: &Path, iteration: u64) -> Result<(Self, u64, Option<String>), TrainError> {
+        let bytes = match std::fs::read(path) {
+            Ok(bytes) => bytes,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
+            Err(e) => return Err(TrainError::io("read", &path, e)),
+        };
         let header = COLUMNS.join(",");
         let mut kept = vec![header.clone()];
-        let mut lines = text.split_inclusive('\n');
+        let mut lines = bytes.split_inclusive(|&b| b == b'\n');
         // A file from before the `resident_mb` column: its rows get an empty one.
         let mut missing = "";
-        match lines.next() {
+        match lines.next().map(String::from_utf8_lossy) {
             None => {}
             Some(first) if first.trim_end() == header => {}
             Some(first) if first.trim_end() == COLUMNS[..COLUMNS_BEFORE_RESIDENT_MB].join(",") => {
@@ -116,16 +122,35 @@ impl CsvLogger {
                 ));
             }
         }
-        for line in lines {
-            let Some(row) = line.strip_suffix('\n') else {
-                break; // cut short
+        let mut damage = None;
+        for (n, line) in lines.enumerate() {
+            let expected = kept.len() as u64;
+            if expected > iteration {
+                break;
+            }
+            let row_number = n + 1;
+            let Some(line) = line.strip_suffix(b"\n") else {
+                damage = Some(format!("row {row_number} is cut short"));
+                break;
+            };
+            let Ok(row) = std::str::from_utf8(line) else {
+                damage = Some(format!("row {row_number} is not UTF-8 text"));
+                break;
             };
             let row = format!("{row}{missing}");
             let fields = row.split(',').count();
-            match row.split(',').next().and_then(|f| f.parse::<u64>().ok()) {
-                Some(i) if i <= iteration && fields == COLUMNS.len() => kept.push(row),
-                _ => break,
+            if fields != COLUMNS.len() {
+                damage = Some(format!(
+                    "row {row_number} has {fields} fields, not {}",
+                    COLUMNS.len()
+                ));
+                break;
             }
+            if row.split(',').next().and_then(|f| f.parse::<u64>().ok()) != Some(expected) {
+                damage = Some(format!("row {row_number} is not iteration {expected}"));
+                break;
+            }
+            kept.push(row);
         }
         let rows = kept.len() as u64 - 1;
         let mut body = kept.join("\n");
@@ -141,6 +166,7 @@ impl CsvLogger {
                 path: path.to_path_buf(),
             },
             rows,
+            damage,
         ))
     }
 
@@ -276,7 +302,8 @@ mod tests {
         };
         let text = format!("{old_header}\n{}\n{}\n{}\n", row(1), row(2), row(3));
         std::fs::write(&path, text).unwrap();
-        let (logger, kept) = CsvLogger::resume(&path, 2).unwrap();
+        let (logger, kept, damage) = CsvLogger::resume(&path, 2).unwrap();
+        assert_eq!(damage, None);
         drop(logger);
         assert_eq!(kept, 2);
         let text = std::fs::read_to_string(&path).unwrap();
@@ -286,5 +313,51 @@ mod tests {
         assert_eq!(lines[2], format!("{},", row(2)));
         assert_eq!(lines.len(), 3);
         assert_eq!(read_column(&path, "resident_mb").unwrap(), vec![]);
+    }
+
+    #[test]
+    fn a_damaged_row_keeps_the_rows_before_it_and_says_what_was_wrong() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(crate::run::PROGRESS_FILE);
+        let row = |i: u64| {
+            let mut fields = vec![i.to_string(), (i * 100).to_string()];
+            fields.resize(COLUMNS.len(), "1".into());
+            fields.join(",")
+        };
+        let good = format!("{}\n{}\n{}\n", COLUMNS.join(","), row(1), row(2));
+        let cases: [(Vec<u8>, &str); 4] = [
+            // A flipped byte that is not UTF-8 in row 3.
+            (
+                [good.as_bytes(), &row(3).as_bytes()[..5], &[0xff], b"\n"].concat(),
+                "row 3 is not UTF-8 text",
+            ),
+            // A torn last row.
+            (
+                [good.as_bytes(), &row(3).as_bytes()[..9]].concat(),
+                "row 3 is cut short",
+            ),
+            // A field lost.
+            (
+                [
+                    good.as_bytes(),
+                    row(3).replacen(",1", "", 1).as_bytes(),
+                    b"\n",
+                ]
+                .concat(),
+                "row 3 has 23 fields, not 24",
+            ),
+            // Zeros where the row was.
+            (
+                [good.as_bytes(), &[0u8; 40], b"\n"].concat(),
+                "row 3 has 1 fields, not 24",
+            ),
+        ];
+        for (bytes, why) in cases {
+            std::fs::write(&path, &bytes).unwrap();
+            let (logger, kept, damage) = CsvLogger::resume(&path, 5).unwrap();
+            drop(logger);
+            assert_eq!((kept, damage.as_deref()), (2, Some(why)));
+            assert_eq!(std::fs::read_to_string(&path).unwrap(), good);
+        }
     }
 }

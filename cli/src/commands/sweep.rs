@@ -10,7 +10,7 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
@@ -19,6 +19,13 @@ use critic::run::checkpoint::CONFIG_FILE;
 use critic::run::{RunState, read_status};
 use critic::sweep::{CONFIGS_DIR, Grid, LOGS_DIR, MANIFEST_FILE, Manifest, SetAxis, parse_seeds};
 use indicatif::{ProgressBar, ProgressStyle};
+
+/// Set by SIGTERM: one request to stop the sweep, however often it comes.
+static TERMINATED: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_sigterm(_: libc::c_int) {
+    TERMINATED.store(true, Ordering::SeqCst);
+}
 
 /// Train a grid of runs (envs x algorithms x --set values x seeds), several at once, then draw
 /// the figures and summary.md of `critic plot` into SWEEP/plots.
@@ -435,6 +442,14 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
         flag.fetch_add(1, Ordering::SeqCst);
     })
     .context("cannot install the signal handler")?;
+    // After ctrlc's: SIGTERM is one stop request however often it comes.
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        let mut action: libc::sigaction = std::mem::zeroed();
+        action.sa_sigaction = on_sigterm as *const () as usize;
+        libc::sigemptyset(&mut action.sa_mask);
+        libc::sigaction(libc::SIGTERM, &action, std::ptr::null_mut());
+    }
 
     let bar = ProgressBar::new(todo_steps.max(1));
     bar.set_style(
@@ -452,7 +467,9 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
     let message =
         |finished: usize, running: usize| format!("runs {finished}/{n} done, {running} running");
     loop {
-        let presses_now = presses.load(Ordering::SeqCst);
+        // Stop requests so far: each Ctrl-C (or SIGHUP), and SIGTERM once.
+        let presses_now =
+            presses.load(Ordering::SeqCst) + usize::from(TERMINATED.load(Ordering::SeqCst));
         if presses_now > signalled {
             if signalled == 0 {
                 say(
@@ -460,10 +477,18 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
                     "stopping: every run finishes its iteration and saves a checkpoint (Ctrl-C again to stop them at once)",
                 );
             }
+            // The first request reaches each run as the sweep's own stop request, which the run
+            // counts once however often it comes (it may also have had a SIGTERM of its own);
+            // a later one as SIGINT, which quits a run that is stopping already at once.
+            let signal = if signalled == 0 {
+                crate::SWEEP_GONE_SIGNAL
+            } else {
+                libc::SIGINT
+            };
             for r in &running {
                 // SAFETY: kill(2) on the pid of a child this process has not reaped yet.
                 unsafe {
-                    libc::kill(r.child.id() as i32, libc::SIGINT);
+                    libc::kill(r.child.id() as i32, signal);
                 }
             }
             signalled = presses_now;

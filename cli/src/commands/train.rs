@@ -176,9 +176,11 @@ fn resolve(cli: &Cli) -> Result<TrainConfig> {
     Ok(config)
 }
 
-/// Set once a run is to stop at the next iteration's end with a checkpoint: by Ctrl-C, SIGTERM
-/// or SIGHUP (a second one of those exits at once), or by the end of the sweep that started
-/// this run (any number of times: that is never a user's second Ctrl-C).
+/// Set once a run is to stop at the next iteration's end with a checkpoint: by Ctrl-C or SIGHUP
+/// (a second one of those exits at once), by SIGTERM, or by the sweep that started this run
+/// (SIGTERM and the sweep's requests count once however often they come: a service manager,
+/// `timeout` or a batch system may send them several times, and they are never a user's second
+/// Ctrl-C).
 static STOP: AtomicBool = AtomicBool::new(false);
 
 /// The environment variable with which `critic sweep` gives a run it starts its own pid.
@@ -187,8 +189,20 @@ pub(crate) const SWEEP_PID_VAR: &str = "CRITIC_SWEEP_PID";
 /// The signal a run started by `critic sweep` gets when the sweep dies (`PR_SET_PDEATHSIG`).
 pub(crate) const SWEEP_GONE_SIGNAL: libc::c_int = libc::SIGUSR1;
 
-extern "C" fn on_sweep_gone(_: libc::c_int) {
+/// The handler of the signals that are one stop request however often they come.
+extern "C" fn on_stop_request(_: libc::c_int) {
     STOP.store(true, Ordering::SeqCst);
+}
+
+/// Makes `signal` one stop request however often it comes ([`on_stop_request`]).
+fn stop_once_on(signal: libc::c_int) {
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        let mut action: libc::sigaction = std::mem::zeroed();
+        action.sa_sigaction = on_stop_request as *const () as usize;
+        libc::sigemptyset(&mut action.sa_mask);
+        libc::sigaction(signal, &action, std::ptr::null_mut());
+    }
 }
 
 /// How long a stop request waits for the iteration under way to end (and its checkpoint to be
@@ -246,11 +260,11 @@ fn mark_stopped(run_dir: &std::path::Path, note: String) {
 }
 
 /// For a run started by `critic sweep` (locally or as a Slurm task): stop (with a checkpoint)
-/// when the sweep dies, however it dies (a kill -9 included). The sweep asks the kernel for
-/// [`SWEEP_GONE_SIGNAL`] at its death, which may come more than once; if the sweep died before
-/// this handler was installed, the parent pid tells. SIGTERM, too, is one stop request however
-/// often it comes (a batch system may deliver it to the run directly and through its batch
-/// script); SIGINT keeps its meaning, a second one quits at once (a sweep's second Ctrl-C).
+/// when the sweep asks or dies, however it dies (a kill -9 included). The sweep sends
+/// [`SWEEP_GONE_SIGNAL`] for its first stop request and asks the kernel for it at its death,
+/// so it may come more than once; if the sweep died before this handler was installed, the
+/// parent pid tells. SIGINT keeps its meaning, a second one quits at once (the sweep forwards a
+/// second Ctrl-C as SIGINT).
 fn watch_for_the_sweeps_end() {
     let Some(sweep_pid) = std::env::var(SWEEP_PID_VAR)
         .ok()
@@ -258,16 +272,10 @@ fn watch_for_the_sweeps_end() {
     else {
         return;
     };
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        let mut action: libc::sigaction = std::mem::zeroed();
-        action.sa_sigaction = on_sweep_gone as *const () as usize;
-        libc::sigemptyset(&mut action.sa_mask);
-        libc::sigaction(SWEEP_GONE_SIGNAL, &action, std::ptr::null_mut());
-        libc::sigaction(libc::SIGTERM, &action, std::ptr::null_mut());
-        if libc::getppid() != sweep_pid {
-            STOP.store(true, Ordering::SeqCst);
-        }
+    stop_once_on(SWEEP_GONE_SIGNAL);
+    // SAFETY: getppid has no preconditions.
+    if unsafe { libc::getppid() } != sweep_pid {
+        STOP.store(true, Ordering::SeqCst);
     }
 }
 
@@ -330,7 +338,10 @@ pub fn main() -> Result<()> {
         );
     })
     .context("cannot install the signal handler")?;
-    // After ctrlc's handlers: a sweep's run takes SIGTERM as its own kind of stop request.
+    // After ctrlc's handlers: SIGTERM is one stop request however often it comes (`timeout`
+    // signals the run and then its process group; `systemctl stop` and `pkill` reach a sweep
+    // and its runs at once).
+    stop_once_on(libc::SIGTERM);
     watch_for_the_sweeps_end();
 
     let total = config.iterations() * config.batch_size() as u64;
