@@ -296,7 +296,7 @@ pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + S
     if rows < trainer.iterations_done() {
         let why = match damage {
             Some(damage) => format!("{damage}, so it and the rows after it were dropped"),
-            None => "the rows after it are missing".to_string(),
+            None => "the file ends there".to_string(),
         };
         let note = format!(
             "progress.csv keeps {rows} good rows but the checkpoint is at iteration {}: {why}; \

@@ -443,13 +443,7 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
     })
     .context("cannot install the signal handler")?;
     // After ctrlc's: SIGTERM is one stop request however often it comes.
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        let mut action: libc::sigaction = std::mem::zeroed();
-        action.sa_sigaction = on_sigterm as *const () as usize;
-        libc::sigemptyset(&mut action.sa_mask);
-        libc::sigaction(libc::SIGTERM, &action, std::ptr::null_mut());
-    }
+    super::train::set_signal_handler(libc::SIGTERM, on_sigterm);
 
     let bar = ProgressBar::new(todo_steps.max(1));
     bar.set_style(

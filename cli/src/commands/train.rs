@@ -196,10 +196,16 @@ extern "C" fn on_stop_request(_: libc::c_int) {
 
 /// Makes `signal` one stop request however often it comes ([`on_stop_request`]).
 fn stop_once_on(signal: libc::c_int) {
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    set_signal_handler(signal, on_stop_request);
+}
+
+/// Installs `handler` for `signal` (replacing ctrlc's, when called after it). `handler` must
+/// only do what is async-signal-safe, such as storing to an atomic.
+pub(crate) fn set_signal_handler(signal: libc::c_int, handler: extern "C" fn(libc::c_int)) {
+    // SAFETY: a plain sigaction with an empty mask; the caller's handler is async-signal-safe.
     unsafe {
         let mut action: libc::sigaction = std::mem::zeroed();
-        action.sa_sigaction = on_stop_request as *const () as usize;
+        action.sa_sigaction = handler as *const () as usize;
         libc::sigemptyset(&mut action.sa_mask);
         libc::sigaction(signal, &action, std::ptr::null_mut());
     }
