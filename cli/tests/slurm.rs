@@ -221,6 +221,37 @@ fn wait_until(what: &str, timeout: Duration, mut cond: impl FnMut() -> bool) {
     }
 }
 
+/// What a sweep's first task did, for a failure message: Slurm's view of the task, the tail
+/// of the run's log and of the task's Slurm output, and the run's status.
+fn what_happened(dir: &Path, task: &str) -> String {
+    let tail = |p: PathBuf| {
+        let text = std::fs::read_to_string(&p).unwrap_or_else(|e| format!("({e})"));
+        let lines: Vec<&str> = text.lines().collect();
+        format!(
+            "--- {}:\n{}",
+            p.display(),
+            lines[lines.len().saturating_sub(40)..].join("\n")
+        )
+    };
+    let m = manifest(dir);
+    let shown = Command::new("scontrol")
+        .args(["show", "job", task])
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).to_string())
+        .unwrap_or_default();
+    let mut out = format!("--- scontrol show job {task}:\n{shown}\n");
+    out += &tail(dir.join("logs").join(format!("{}.log", m.runs[0].name)));
+    for e in std::fs::read_dir(dir.join("logs")).unwrap().flatten() {
+        if e.file_name().to_string_lossy().starts_with("slurm-") {
+            out += "\n";
+            out += &tail(e.path());
+        }
+    }
+    out += "\n";
+    out += &tail(dir.join(&m.runs[0].dir).join("status.json"));
+    out
+}
+
 /// Brings a requeued task forward (Slurm holds a requeued job for about two minutes).
 fn release(task: &str) {
     let _ = Command::new("scontrol")
@@ -280,10 +311,10 @@ fn a_task_cancelled_with_sigterm_or_past_its_time_limit_is_requeued_and_ends_as_
     );
     assert_same_run(&runs(&local)[0], &run);
 
-    // A time limit of one minute and the signal 50 s before it (Slurm checks limits about
-    // every 30 s, so it comes 10 to 40 s after the start): a checkpoint, a requeue, and the run
-    // resumes to the same end.
-    if one_run < Duration::from_secs(45) {
+    // A time limit of two minutes and the signal 60 s before it (Slurm checks limits about
+    // every 30 s and sends the signal up to 30 s early, so it comes 30 to 60 s after a start,
+    // never while a task starts): a checkpoint, a requeue, and the run resumes to the same end.
+    if one_run < Duration::from_secs(65) {
         skip::skipped(
             "timing",
             "the time-limit case of a_task_cancelled_with_sigterm_...",
@@ -297,7 +328,7 @@ fn a_task_cancelled_with_sigterm_or_past_its_time_limit_is_requeued_and_ends_as_
         "vpg:50",
         "1",
         budget,
-        &["--launcher", "slurm", "--time", "1", "--signal-lead", "50"],
+        &["--launcher", "slurm", "--time", "2", "--signal-lead", "60"],
     ));
     assert!(ok, "{out}{err}");
     let task = format!("{}_0", manifest(&limited).slurm_jobs[0].job_id);
@@ -308,12 +339,83 @@ fn a_task_cancelled_with_sigterm_or_past_its_time_limit_is_requeued_and_ends_as_
     {
         assert!(
             Instant::now() < deadline,
-            "the time-limited run did not finish"
+            "the time-limited run did not finish\n{}",
+            what_happened(&limited, &task)
         );
         release(&task);
         std::thread::sleep(Duration::from_secs(2));
     }
     wait_for_jobs(&limited, Duration::from_secs(120));
+    let shown = slurm("scontrol", &["show", "job", &task]);
+    assert!(
+        !shown.contains("Restarts=0"),
+        "the task was never requeued: {shown}"
+    );
+    assert_same_run(&runs(&local)[0], &run);
+}
+
+#[test]
+#[ignore = "needs a Slurm cluster: bash scripts/slurm-test.sh"]
+fn a_signal_to_the_batch_script_while_its_task_starts_is_not_lost() {
+    cluster();
+    let tmp = tempfile::tempdir().unwrap();
+    let budget = "393216";
+    let local = tmp.path().join("local");
+    let (ok, _, err) = run_sweep(&grid(&local, "vpg:5", "1", budget, &[]));
+    assert!(ok, "{err}");
+
+    // The signal a time limit or a preemption sends the batch script may come as the task
+    // starts: here as soon as the script has started the run, before the run can take signals.
+    let early = tmp.path().join("early");
+    let (ok, out, err) = run_sweep(&grid(
+        &early,
+        "vpg:5",
+        "1",
+        budget,
+        &["--launcher", "slurm"],
+    ));
+    assert!(ok, "{out}{err}");
+    let task = format!("{}_0", manifest(&early).slurm_jobs[0].job_id);
+    // Slurm runs the batch script as `.../job<ID>/slurm_script`; it is signalled as soon as it
+    // has a child, which is then in its first milliseconds.
+    let since = Instant::now();
+    let script = loop {
+        let found = Command::new("pgrep")
+            .args(["-f", "slurm_script"])
+            .output()
+            .unwrap();
+        let shell = String::from_utf8_lossy(&found.stdout).trim().to_string();
+        let children = std::fs::read_to_string(format!("/proc/{shell}/task/{shell}/children"));
+        if children.is_ok_and(|c| !c.trim().is_empty()) {
+            break shell;
+        }
+        assert!(
+            since.elapsed() < Duration::from_secs(120),
+            "the task never started"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    assert!(
+        Command::new("kill")
+            .args(["-TERM", &script])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let run = runs(&early)[0].clone();
+    let deadline = Instant::now() + Duration::from_secs(300);
+    while !critic::run::read_status(&run)
+        .is_some_and(|s| s.state == critic::run::RunState::Finished)
+    {
+        assert!(
+            Instant::now() < deadline,
+            "the run signalled as it started did not finish\n{}",
+            what_happened(&early, &task)
+        );
+        release(&task);
+        std::thread::sleep(Duration::from_secs(1));
+    }
+    wait_for_jobs(&early, Duration::from_secs(120));
     let shown = slurm("scontrol", &["show", "job", &task]);
     assert!(
         !shown.contains("Restarts=0"),

@@ -486,6 +486,41 @@ fn sweep_task_runs_one_run_by_index_and_does_nothing_for_a_finished_one() {
         critic(&[&args[..], &["--launcher", "slurm", "--dry-run"]].concat());
     assert_eq!(code, 0, "{stderr}");
     assert_eq!(stdout.matches("  finished").count(), 2, "{stdout}");
+    // A signal lead that leaves a task no time to train is refused before anything is written.
+    let (code, _, stderr) = critic(
+        &[
+            &args[..],
+            &["--launcher", "slurm", "--time", "1", "--signal-lead", "60"],
+        ]
+        .concat(),
+    );
+    assert!(
+        code == 2 || code == 1,
+        "a signal lead of the whole time limit was taken: {stderr}"
+    );
+    assert!(
+        stderr.contains("--signal-lead 60 is not shorter than --time 1 (60 s)"),
+        "{stderr}"
+    );
+    let (code, _, stderr) = critic(
+        &[
+            &args[..],
+            &[
+                "--launcher",
+                "slurm",
+                "--time",
+                "1:30",
+                "--signal-lead",
+                "70",
+                "--dry-run",
+            ],
+        ]
+        .concat(),
+    );
+    assert!(
+        code == 0 && stderr.contains("may come as a task starts"),
+        "{stderr}"
+    );
 }
 
 /// The pids of the processes `pid` started that are still there.

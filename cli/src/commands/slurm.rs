@@ -8,9 +8,10 @@
 //! and exits 0 at once for a finished one. The job ids go into `sweep.json`.
 //!
 //! Time limits and preemption lose nothing: the script asks for SIGTERM `--signal-lead`
-//! seconds before the limit (`--signal=B:TERM@LEAD`) and passes it on to the run as one stop
-//! request; the run checkpoints and exits 130, and the script requeues its task, which resumes
-//! the run bit for bit. `scancel --signal=TERM` and `scontrol requeue` of a running task go the
+//! seconds before the limit (`--signal=B:TERM@LEAD`; Slurm may send it up to 30 s earlier, even
+//! while the task starts) and passes it on to the run as one stop request, repeated until the
+//! run has taken it; the run checkpoints and exits 130, and the script requeues its task, which
+//! resumes the run bit for bit. `scancel --signal=TERM` and `scontrol requeue` of a running task go the
 //! same way. Rerunning the same `critic sweep` command reports where each run stands (from the
 //! run folders' `status.json` and `squeue`) and submits only the runs that are neither finished
 //! nor queued.
@@ -44,6 +45,74 @@ pub struct SlurmArgs {
     /// Slurm: an argument passed to sbatch as it is (repeatable), e.g. --sbatch-arg=--mem=4G.
     #[arg(long = "sbatch-arg", value_name = "ARG", allow_hyphen_values = true)]
     sbatch_args: Vec<String>,
+}
+
+/// How early Slurm may send the `--signal` warning: it checks time limits about every 30 s and
+/// sends the signal at the first check that is within this margin of the signal's time.
+const SLURM_SIGNAL_EARLY_S: u64 = 30;
+
+/// The seconds of a Slurm time limit as sbatch takes it (`MM`, `MM:SS`, `HH:MM:SS`, `D-HH`,
+/// `D-HH:MM`, `D-HH:MM:SS`); `None` for `UNLIMITED` or `INFINITE`.
+fn time_limit_seconds(time: &str) -> Result<Option<u64>> {
+    let bad = || {
+        anyhow::anyhow!(
+            "--time {time:?} is not a Slurm time limit: give minutes (60), MM:SS, HH:MM:SS, \
+             D-HH, D-HH:MM or D-HH:MM:SS"
+        )
+    };
+    let t = time.trim();
+    if t.eq_ignore_ascii_case("unlimited") || t.eq_ignore_ascii_case("infinite") {
+        return Ok(None);
+    }
+    let number = |s: &str| -> Result<u64> {
+        if s.is_empty() || !s.bytes().all(|b| b.is_ascii_digit()) {
+            return Err(bad());
+        }
+        s.parse().map_err(|_| bad())
+    };
+    let (days, rest) = match t.split_once('-') {
+        Some((d, rest)) => (Some(number(d)?), rest),
+        None => (None, t),
+    };
+    let parts = rest.split(':').map(number).collect::<Result<Vec<u64>>>()?;
+    let seconds = match (days, parts.as_slice()) {
+        (None, [m]) => m * 60,
+        (None, [m, s]) => m * 60 + s,
+        (None, [h, m, s]) => h * 3600 + m * 60 + s,
+        (Some(d), [h]) => d * 86400 + h * 3600,
+        (Some(d), [h, m]) => d * 86400 + h * 3600 + m * 60,
+        (Some(d), [h, m, s]) => d * 86400 + h * 3600 + m * 60 + s,
+        _ => return Err(bad()),
+    };
+    Ok(Some(seconds))
+}
+
+/// Refuses a `--signal-lead` that is not shorter than `--time`, and warns when Slurm's early
+/// signal may come as each task starts (then each attempt trains little before it requeues).
+pub fn check_signal_lead(args: &SlurmArgs) -> Result<()> {
+    let Some(time) = &args.time else {
+        return Ok(());
+    };
+    let Some(limit) = time_limit_seconds(time)? else {
+        return Ok(());
+    };
+    let lead = u64::from(args.signal_lead);
+    if lead >= limit {
+        bail!(
+            "--signal-lead {lead} is not shorter than --time {time} ({limit} s): every task would \
+             be told to stop as it starts; give a --signal-lead under {limit} s (it only needs \
+             the time of one iteration and a checkpoint), or a longer --time"
+        );
+    }
+    if lead + SLURM_SIGNAL_EARLY_S >= limit {
+        eprintln!(
+            "warning: Slurm may send the stop signal up to {SLURM_SIGNAL_EARLY_S} s before \
+             --signal-lead {lead}, so with --time {time} ({limit} s) it may come as a task starts; \
+             each task then trains for as little as {} s before it requeues",
+            limit.saturating_sub(lead + SLURM_SIGNAL_EARLY_S)
+        );
+    }
+    Ok(())
 }
 
 /// Where a run of a submitted sweep stands.
@@ -183,20 +252,37 @@ fn script(
     }
     s += &format!(
         r#"
-# The run takes SIGUSR1 as one request to checkpoint and stop, however often it comes (so a
-# SIGTERM that Slurm also sends it never counts as a second, "quit now" one).
+# Slurm's signal can come at any moment, even while this script or the run is starting (Slurm
+# sends it up to 30 s early), so it is trapped before the run starts. The run takes SIGUSR1 as
+# one request to checkpoint and stop, however often it comes; it ignores SIGUSR1 until its
+# handler is in place, so the request is repeated every half second until the run has gone (a
+# SIGTERM that Slurm also sends the run never counts as a second, "quit now" request).
+signalled=0
+trap 'signalled=1' TERM
+trap '' USR1
 {exe} sweep-task {dir} "$SLURM_ARRAY_TASK_ID" --threads {threads}{venv} &
 child=$!
-signalled=0
-trap 'signalled=1; kill -USR1 "$child" 2>/dev/null' TERM
-wait "$child"
-code=$?
-while kill -0 "$child" 2>/dev/null; do
+code=
+while [ "$signalled" = 0 ]; do
+    wait "$child"
+    if ! kill -0 "$child" 2>/dev/null; then
+        wait "$child"
+        code=$?
+        break
+    fi
+done
+if [ -z "$code" ]; then
+    while kill -0 "$child" 2>/dev/null; do
+        kill -USR1 "$child" 2>/dev/null
+        sleep 0.5
+    done
     wait "$child"
     code=$?
-done
-if [ "$signalled" = 1 ] && [ "$code" = 130 ]; then
-    # A time limit or a preemption: the run saved a checkpoint; requeue this task to resume it.
+fi
+# A time limit, a preemption or a `scancel --signal=TERM`: the run saved a checkpoint and
+# exited 130 (or a SIGTERM of Slurm's own ended it before it could take signals, 143, with its
+# latest checkpoint in place); requeue this task to resume it.
+if [ "$signalled" = 1 ] && {{ [ "$code" = 130 ] || [ "$code" = 143 ]; }}; then
     scontrol requeue "${{SLURM_ARRAY_JOB_ID}}_${{SLURM_ARRAY_TASK_ID}}"
 fi
 exit "$code"
@@ -306,4 +392,25 @@ pub fn submit(
         path.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn time_limits_read_as_sbatch_reads_them() {
+        let secs = |t: &str| time_limit_seconds(t).unwrap();
+        assert_eq!(secs("1"), Some(60));
+        assert_eq!(secs("90:30"), Some(5430));
+        assert_eq!(secs("4:00:00"), Some(14400));
+        assert_eq!(secs("2-12"), Some(2 * 86400 + 12 * 3600));
+        assert_eq!(secs("1-0:30"), Some(86400 + 1800));
+        assert_eq!(secs("1-00:00:10"), Some(86410));
+        assert_eq!(secs("UNLIMITED"), None);
+        for bad in ["", "1h", "1:2:3:4", "-5", "1-", "1-2:3:4:5", "a:b"] {
+            let e = time_limit_seconds(bad).unwrap_err().to_string();
+            assert!(e.contains("not a Slurm time limit"), "{bad}: {e}");
+        }
+    }
 }

@@ -364,6 +364,9 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
             .collect::<Result<_, _>>()?,
     };
     let planned = grid.runs()?;
+    if args.launcher == "slurm" {
+        super::slurm::check_signal_lead(&args.slurm)?;
+    }
     // Every env must exist before any run starts (a misspelt one would fail each of its runs).
     for env in &grid.envs {
         crate::start_python_if_needed(env, args.python_venv.as_deref())?;
