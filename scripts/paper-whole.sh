@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# The rest of the paper at its budgets, as `critic sweep`s in two chains that run side by side
+# (one core each), then `collect-results.sh` into docs/results:
+#
+#   A: Ant-v5 and Humanoid-v5 at 10M env steps: VPG-100 on Ant and VPG-50 on Humanoid (the
+#      paper's script runs no K = 100 on Humanoid), PPO with the presets, and PPO with the
+#      paper's settings for these two envs (minibatches of 512, 2 epochs);
+#   B: the value-steps sweep at the budgets (VPG-1, VPG-10 and VPG-50 on Hopper-v5 and
+#      Walker2d-v5 at 5M, HalfCheetah-v5 at 10M), then the ablations on Hopper-v5 at 1M
+#      (reward normalisation on and off for VPG-1, VPG-10 and VPG-100; PPO with minibatches of
+#      64, 256, 512 and 2048 at 10 epochs, and PPO with 1 epoch).
+#
+# VPG-100 and PPO at 5M and 10M on Hopper, Walker2d and HalfCheetah are scripts/paper-budgets.sh.
+#
+#   nice -n 19 bash scripts/paper-whole.sh            # both chains; many core-hours
+#   nice -n 19 bash scripts/paper-whole.sh A          # one chain
+#   bash scripts/paper-whole.sh collect               # finished runs into docs/results
+#
+# Stop it at any time (every run checkpoints) and run the same command again: finished runs are
+# skipped and the others resume bit for bit. OUT (default sweeps/) holds the sweep folders;
+# CRITIC_BIN is the critic binary (keep a copy beside the sweeps, outside the work tree, so that
+# a rebuild does not change it under a running sweep); SEEDS (default 1-3).
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+OUT=${OUT:-sweeps}
+SEEDS=${SEEDS:-1-3}
+bin=${CRITIC_BIN:-"${CARGO_TARGET_DIR:-target}/release/critic"}
+common=(--jobs 1 --no-plot --seeds "$SEEDS")
+
+chain_a() {
+  "$bin" sweep --envs Ant --algos vpg:100,ppo --total-steps 10000000 "${common[@]}" \
+    --out "$OUT/paper-10m-ant"
+  "$bin" sweep --envs Humanoid --algos vpg:50,ppo --total-steps 10000000 "${common[@]}" \
+    --out "$OUT/paper-10m-humanoid"
+  "$bin" sweep --envs Ant,Humanoid --algos ppo --set minibatch_size=512 --set epochs=2 \
+    --total-steps 10000000 "${common[@]}" --out "$OUT/ppo-mb512-e2-10m-ant-humanoid"
+}
+
+chain_b() {
+  "$bin" sweep --envs Hopper,Walker2d --algos vpg:1,vpg:10,vpg:50 --total-steps 5000000 \
+    "${common[@]}" --out "$OUT/value-steps-5m-hopper-walker"
+  "$bin" sweep --envs HalfCheetah --algos vpg:1,vpg:10,vpg:50 --total-steps 10000000 \
+    "${common[@]}" --out "$OUT/value-steps-10m-cheetah"
+  "$bin" sweep --envs Hopper --algos vpg:1,vpg:10,vpg:100 --set normalize_rewards=true,false \
+    --total-steps 1000000 "${common[@]}" --out "$OUT/ablation-reward-norm-hopper-1m"
+  "$bin" sweep --envs Hopper --algos ppo --set minibatch_size=64,256,512,2048 \
+    --total-steps 1000000 "${common[@]}" --out "$OUT/ablation-ppo-minibatch-hopper-1m"
+  "$bin" sweep --envs Hopper --algos ppo --set epochs=1 \
+    --total-steps 1000000 "${common[@]}" --out "$OUT/ablation-ppo-1-epoch-hopper-1m"
+}
+
+collect() {
+  local whole=() ablations=()
+  for d in "$OUT"/paper-10m-* "$OUT"/ppo-mb512-* "$OUT"/value-steps-*; do
+    [ -d "$d" ] && whole+=("$d")
+  done
+  for d in "$OUT"/ablation-*; do [ -d "$d" ] && ablations+=("$d"); done
+  [ ${#whole[@]} -gt 0 ] && bash scripts/collect-results.sh "${whole[@]}" --into docs/results/paper-whole
+  [ ${#ablations[@]} -gt 0 ] && bash scripts/collect-results.sh "${ablations[@]}" --into docs/results/ablations-hopper-1m
+  return 0
+}
+
+case "${1:-both}" in
+  A) chain_a ;;
+  B) chain_b ;;
+  both) trap 'kill -INT $(jobs -p) 2>/dev/null; wait' INT TERM
+        chain_a & chain_b & wait ;;
+  collect) collect ;;
+  *) echo "usage: bash scripts/paper-whole.sh [A|B|both|collect]" >&2; exit 2 ;;
+esac
