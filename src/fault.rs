@@ -3,11 +3,12 @@
 //! Setting `CRITIC_FAULT=NAME` (or `NAME:N`) makes the process kill itself with `SIGKILL` the
 //! first (or `N`-th) time it passes the point `NAME`, as a crash or power cut would, so tests
 //! can stop a run at an exact place, such as between writing a checkpoint and switching to it.
-//! Without the variable each point costs one read of a cached flag.
+//! `CRITIC_FAULT=NAME:N:ENOSPC` makes the `N`-th pass of a write point ([`io_point`]) fail as a
+//! full disk does instead. Without the variable each point costs one read of a cached flag.
 //!
 //! Only builds with the cargo feature `fault-injection` (which `scripts/test.sh` turns on) have
-//! the points; in every other build [`point`] does nothing, so a program that embeds critic
-//! cannot be killed by a stray `CRITIC_FAULT` in its environment.
+//! the points; in every other build [`point`] and [`io_point`] do nothing, so a program that
+//! embeds critic cannot be killed by a stray `CRITIC_FAULT` in its environment.
 
 #[cfg(feature = "fault-injection")]
 use std::sync::OnceLock;
@@ -18,7 +19,14 @@ use std::sync::atomic::{AtomicU64, Ordering};
 pub const FAULT_ENV_VAR: &str = "CRITIC_FAULT";
 
 #[cfg(feature = "fault-injection")]
-static TARGET: OnceLock<Option<(String, u64)>> = OnceLock::new();
+struct Target {
+    point: String,
+    pass: u64,
+    full_disk: bool,
+}
+
+#[cfg(feature = "fault-injection")]
+static TARGET: OnceLock<Option<Target>> = OnceLock::new();
 #[cfg(feature = "fault-injection")]
 static PASSES: AtomicU64 = AtomicU64::new(0);
 
@@ -28,21 +36,62 @@ static PASSES: AtomicU64 = AtomicU64::new(0);
 #[inline(always)]
 pub fn point(_name: &str) {}
 
+/// A write point: fails with "No space left on device" here if `CRITIC_FAULT` names this point
+/// with `ENOSPC` (and this is the N-th pass), kills the process if it names it without; a no-op
+/// without the `fault-injection` feature.
+#[cfg(not(feature = "fault-injection"))]
+#[inline(always)]
+pub fn io_point(_name: &str) -> std::io::Result<()> {
+    Ok(())
+}
+
+/// Whether this pass of the point `name` is the one `CRITIC_FAULT` names; with whether it is
+/// to fail as a full disk.
+#[cfg(feature = "fault-injection")]
+fn hit(name: &str) -> Option<bool> {
+    let target = TARGET.get_or_init(|| {
+        let spec = std::env::var(FAULT_ENV_VAR).ok()?;
+        let mut parts = spec.split(':');
+        let point = parts.next()?.to_string();
+        let pass = parts.next().and_then(|n| n.parse().ok()).unwrap_or(1);
+        let full_disk = parts.next() == Some("ENOSPC");
+        Some(Target {
+            point,
+            pass,
+            full_disk,
+        })
+    });
+    let target = target.as_ref()?;
+    (target.point == name && PASSES.fetch_add(1, Ordering::SeqCst) + 1 == target.pass)
+        .then_some(target.full_disk)
+}
+
+#[cfg(feature = "fault-injection")]
+fn kill() {
+    // SAFETY: raising a signal on our own process.
+    unsafe {
+        libc::raise(libc::SIGKILL);
+    }
+}
+
 /// Kills the process here if `CRITIC_FAULT` names this point (and this is the N-th pass).
 #[cfg(feature = "fault-injection")]
 pub fn point(name: &str) {
-    let target = TARGET.get_or_init(|| {
-        let spec = std::env::var(FAULT_ENV_VAR).ok()?;
-        let (point, n) = spec.split_once(':').unwrap_or((&spec, "1"));
-        Some((point.to_string(), n.parse().unwrap_or(1)))
-    });
-    if let Some((point, n)) = target
-        && point == name
-        && PASSES.fetch_add(1, Ordering::SeqCst) + 1 == *n
-    {
-        // SAFETY: raising a signal on our own process.
-        unsafe {
-            libc::raise(libc::SIGKILL);
+    if hit(name).is_some() {
+        kill();
+    }
+}
+
+/// A write point: fails with "No space left on device" here if `CRITIC_FAULT` names this point
+/// with `ENOSPC` (and this is the N-th pass), kills the process if it names it without.
+#[cfg(feature = "fault-injection")]
+pub fn io_point(name: &str) -> std::io::Result<()> {
+    match hit(name) {
+        Some(true) => Err(std::io::Error::from_raw_os_error(libc::ENOSPC)),
+        Some(false) => {
+            kill();
+            Ok(())
         }
+        None => Ok(()),
     }
 }

@@ -370,6 +370,86 @@ fn a_full_disk_or_a_read_only_folder_fails_cleanly_and_a_copy_resumes() {
     );
 }
 
+#[test]
+#[cfg_attr(
+    not(feature = "fault-injection"),
+    ignore = "needs --features fault-injection"
+)]
+fn a_full_disk_at_the_very_end_leaves_a_run_that_resume_finishes() {
+    let dir = tempfile::tempdir().unwrap();
+    // Four iterations of 2048 steps and one checkpoint, the final one: the first pass of each
+    // write point below is the run's last.
+    let cfg = write_config(
+        dir.path(),
+        "short.toml",
+        "env = \"CartPole-v1\"\ntotal_steps = 8192\ncheckpoint_every = 8192\n\
+         [algo]\nname = \"vpg\"\nvalue_steps = 3\n",
+    );
+    let cfg = cfg.to_str().unwrap();
+    let whole = dir.path().join("whole");
+    let out = critic_cli(&["--config", cfg, "--out", whole.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let rows = |r: &Path| critic::run::progress::comparable_rows(&r.join("progress.csv")).unwrap();
+    let checkpoint_files = |r: &Path| {
+        let latest = critic::run::checkpoint::latest(r).unwrap().unwrap();
+        let mut f: Vec<(String, Vec<u8>)> = std::fs::read_dir(&latest)
+            .unwrap()
+            .map(|e| e.unwrap())
+            .map(|e| {
+                (
+                    e.file_name().to_string_lossy().into(),
+                    std::fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect();
+        f.sort();
+        f
+    };
+    for point in ["curve-write", "latest-write"] {
+        let run = dir.path().join(point);
+        let r = run.to_str().unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_critic"))
+            .args(["--config", cfg, "--out", r])
+            .env(critic::fault::FAULT_ENV_VAR, format!("{point}:1:ENOSPC"))
+            .env("RUST_BACKTRACE", "0")
+            .output()
+            .unwrap();
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{point}: {err}");
+        assert!(
+            err.contains("No space left on device")
+                && err.contains("final checkpoint")
+                && err.contains("finishes the run"),
+            "{point}: {err}"
+        );
+        assert_ne!(
+            critic::run::read_status(&run).map(|s| s.state),
+            Some(critic::run::RunState::Finished),
+            "{point}"
+        );
+        // Once there is room, --resume finishes it: the same run as an uninterrupted one.
+        let out = critic_cli(&["--resume", r]);
+        assert!(out.status.success(), "{point}: {}", stderr(&out));
+        assert_eq!(
+            critic::run::read_status(&run).unwrap().state,
+            critic::run::RunState::Finished,
+            "{point}"
+        );
+        assert!(run.join("learning_curve.svg").is_file(), "{point}");
+        assert_eq!(rows(&run), rows(&whole), "{point}");
+        assert!(
+            checkpoint_files(&run) == checkpoint_files(&whole),
+            "{point}"
+        );
+        let out = critic_cli(&["--resume", r]);
+        assert!(
+            !out.status.success() && stderr(&out).contains("has finished"),
+            "{point}: {}",
+            stderr(&out)
+        );
+    }
+}
+
 #[cfg(feature = "gymnasium")]
 mod gymnasium {
     use super::*;

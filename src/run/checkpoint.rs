@@ -421,13 +421,24 @@ pub(crate) fn commit(
         std::fs::rename(&staging, &target).map_err(|e| TrainError::io("rename", &staging, e))?;
         fsync_dir(&root)?;
         crate::fault::point("checkpoint-renamed");
-        write_durably(&root.join(LATEST_FILE), format!("{name}\n").as_bytes())?;
+        point_latest_at(run_dir, &target)?;
         Ok(target)
     });
     let _ = std::fs::remove_dir_all(&staging);
     let target = result?;
     remove_stale(run_dir, &target);
     Ok(target)
+}
+
+/// Makes `checkpoints/latest` of `run_dir` name the checkpoint folder `checkpoint` (durably).
+pub(crate) fn point_latest_at(run_dir: &Path, checkpoint: &Path) -> Result<(), TrainError> {
+    let pointer = run_dir.join(CHECKPOINTS_DIR).join(LATEST_FILE);
+    let name = checkpoint
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    crate::fault::io_point("latest-write").map_err(|e| TrainError::io("write", &pointer, e))?;
+    write_durably(&pointer, format!("{name}\n").as_bytes())
 }
 
 /// Removes the checkpoint folders of `run_dir` older than `keep` and the leftovers of

@@ -259,7 +259,10 @@ pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + S
         .as_deref()
         .and_then(checkpoint::iteration_of)
         .unwrap_or(0);
-    if done >= config.iterations() {
+    // A run whose final checkpoint is complete but whose end was cut short (a full disk while
+    // its curve, `checkpoints/latest` or status was written) is finished by this resume.
+    let finished = read_status(out_dir).is_some_and(|s| s.state == RunState::Finished);
+    if done >= config.iterations() && finished {
         return Err(TrainError::run_folder(
             out_dir,
             RunFolderProblem::Finished,
@@ -313,10 +316,17 @@ pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + S
     if *config != saved {
         write_durably(&out_dir.join(CONFIG_FILE), config.to_toml().as_bytes())?;
     }
-    let events = config
-        .tensorboard
-        .then(|| EventWriter::resume(out_dir, trainer.env_steps(), &config.to_toml()))
-        .transpose()?;
+    let events = if config.tensorboard {
+        let (events, damage) =
+            EventWriter::resume(out_dir, trainer.env_steps(), &config.to_toml())?;
+        if let Some(note) = damage {
+            eprintln!("warning: {note}");
+            notes.push(note);
+        }
+        Some(events)
+    } else {
+        None
+    };
     let session = Session {
         folder,
         saved_at: latest.as_ref().map(|_| trainer.iterations_done()),
@@ -463,6 +473,7 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Session<P
         let start = Instant::now();
         let config = self.trainer.config().clone();
         let mut stopped = false;
+        let end_to_finish = self.trainer.is_done();
         while !self.trainer.is_done() {
             if stop.load(Ordering::SeqCst) {
                 // A rollout collected ahead (overlap) is put back.
@@ -475,9 +486,30 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Session<P
         }
         if self.saved_at != Some(self.trainer.iterations_done()) {
             self.checkpoint()?;
+        } else if end_to_finish {
+            self.finish_end()?;
         }
         self.seconds = start.elapsed().as_secs_f64();
         Ok(stopped)
+    }
+
+    /// For a run resumed at its final checkpoint: does again what committing that checkpoint
+    /// does after the checkpoint itself, which a full disk may have cut short: `latest` names
+    /// it, older checkpoints go, the curve is drawn.
+    fn finish_end(&mut self) -> Result<(), TrainError> {
+        self.log.sync()?;
+        if let Some(events) = &mut self.events {
+            events.sync()?;
+        }
+        let dir = self.folder.path();
+        let final_checkpoint = dir
+            .join(checkpoint::CHECKPOINTS_DIR)
+            .join(format!("{:08}", self.trainer.iterations_done()));
+        checkpoint::point_latest_at(dir, &final_checkpoint)?;
+        checkpoint::remove_stale(dir, &final_checkpoint);
+        #[cfg(feature = "plots")]
+        save_curve(dir, self.trainer.config())?;
+        Ok(())
     }
 
     /// Logs a finished iteration, checkpoints when one is due, and calls `on_iteration`.
@@ -543,15 +575,30 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Session<P
         })
     }
 
-    /// `e`, with a sentence on what the run folder holds now.
+    /// `e`, with a sentence on what the run folder holds now (read from the disk: a checkpoint
+    /// may be complete although switching to it failed).
     fn with_what_is_saved(&self, e: TrainError) -> TrainError {
         let dir = self.folder.path();
-        let on_disk = match self.saved_at {
+        let on_disk_at = checkpoint::latest(dir)
+            .ok()
+            .flatten()
+            .or_else(|| checkpoint::newest_complete(dir))
+            .and_then(|c| checkpoint::iteration_of(&c));
+        let config = self.trainer.config();
+        let on_disk = match on_disk_at {
+            Some(i) if i >= config.iterations() => format!(
+                "The run's final checkpoint (iteration {i}, {} env steps) is complete in {}; \
+                 `critic --resume {}` finishes the run (draws its curve and marks it finished) \
+                 once the cause is fixed.",
+                i * config.batch_size() as u64,
+                dir.display(),
+                dir.display()
+            ),
             Some(i) => format!(
                 "The latest complete checkpoint in {} is at iteration {i} ({} env steps); \
                  `critic --resume {}` continues from it once the cause is fixed.",
                 dir.display(),
-                i * self.trainer.config().batch_size() as u64,
+                i * config.batch_size() as u64,
                 dir.display()
             ),
             None => format!(
@@ -599,5 +646,7 @@ fn save_curve(dir: &Path, config: &TrainConfig) -> Result<(), TrainError> {
         }],
     };
     let svg = figure.to_svg()?;
-    write_durably(&dir.join(CURVE_FILE), svg.as_bytes())
+    let path = dir.join(CURVE_FILE);
+    crate::fault::io_point("curve-write").map_err(|e| TrainError::io("write", &path, e))?;
+    write_durably(&path, svg.as_bytes())
 }

@@ -284,42 +284,50 @@ fn decode_event(data: &[u8]) -> Option<Event> {
 /// Reads the events of `path`, checking both CRCs of every record. A last record cut short
 /// (a kill mid-write) ends the file; a CRC that does not match is an error.
 pub fn read_events(path: &Path) -> Result<Vec<Event>, TrainError> {
-    let bytes = std::fs::read(path).map_err(|e| TrainError::io("read", &path, e))?;
-    let bad = |at: usize, what: &str| {
-        TrainError::corrupt(
+    let (events, damage) = read_good_events(path)?;
+    match damage {
+        Some(damage) => Err(TrainError::corrupt(
             path,
-            format!(
-                "{} is not a valid event file: {what} at byte {at}",
-                path.display()
-            ),
-        )
-    };
+            format!("{} is not a valid event file: {damage}", path.display()),
+        )),
+        None => Ok(events),
+    }
+}
+
+/// The events of `path` up to its first damaged record (a CRC that does not match, an event
+/// that does not decode), and what the damage is, if any. A last record cut short ends the
+/// file without being damage.
+fn read_good_events(path: &Path) -> Result<(Vec<Event>, Option<String>), TrainError> {
+    let bytes = std::fs::read(path).map_err(|e| TrainError::io("read", &path, e))?;
     let mut events = Vec::new();
     let mut i = 0;
+    let damage = |at: usize, what: &str| Some(format!("{what} at byte {at}"));
     while i < bytes.len() {
         let Some(head) = bytes.get(i..i + 12) else {
             break;
         };
         let (len, len_crc) = head.split_at(8);
         if masked_crc(len) != u32::from_le_bytes(len_crc.try_into().expect("4 bytes")) {
-            return Err(bad(i, "length CRC mismatch"));
+            return Ok((events, damage(i, "length CRC mismatch")));
         }
         let n = u64::from_le_bytes(len.try_into().expect("8 bytes")) as usize;
-        let Some(data) = bytes.get(i + 12..i + 12 + n) else {
+        let Some(data) = i.checked_add(12 + n).and_then(|end| bytes.get(i + 12..end)) else {
             break;
         };
         let Some(crc) = bytes.get(i + 12 + n..i + 16 + n) else {
             break;
         };
         if masked_crc(data) != u32::from_le_bytes(crc.try_into().expect("4 bytes")) {
-            return Err(bad(i, "data CRC mismatch"));
+            return Ok((events, damage(i, "data CRC mismatch")));
         }
-        let mut event = decode_event(data).ok_or_else(|| bad(i, "undecodable event"))?;
+        let Some(mut event) = decode_event(data) else {
+            return Ok((events, damage(i, "undecodable event")));
+        };
         event.raw = bytes[i..i + 16 + n].to_vec();
         events.push(event);
         i += 16 + n;
     }
-    Ok(events)
+    Ok((events, None))
 }
 
 /// The event file of a run folder, if it has one.
@@ -364,12 +372,27 @@ impl EventWriter {
 
     /// Opens the event file of `dir` to continue a run from a checkpoint at `env_steps`: the
     /// records of later steps (and the old config text) are dropped, the current config is
-    /// written again. Creates the file if there is none.
-    pub fn resume(dir: &Path, env_steps: u64, config_toml: &str) -> Result<Self, TrainError> {
+    /// written again. Creates the file if there is none. A damaged record (garbage or zeros
+    /// after a crash, a flipped byte) ends the file: it and the records after it are dropped,
+    /// and the second value says so, for a warning.
+    pub fn resume(
+        dir: &Path,
+        env_steps: u64,
+        config_toml: &str,
+    ) -> Result<(Self, Option<String>), TrainError> {
         let Some(path) = find_event_file(dir) else {
-            return Self::create(dir, config_toml);
+            return Ok((Self::create(dir, config_toml)?, None));
         };
-        let kept: Vec<u8> = read_events(&path)?
+        let (events, damage) = read_good_events(&path)?;
+        let damage = damage.map(|d| {
+            format!(
+                "{} has a damaged record ({d}): it and the records after it were dropped, so \
+                 TensorBoard shows no points after step {}",
+                path.display(),
+                events.last().map_or(0, |e| e.step)
+            )
+        });
+        let kept: Vec<u8> = events
             .into_iter()
             .filter(|e| {
                 e.texts.iter().all(|(t, _)| t != CONFIG_TAG)
@@ -387,7 +410,7 @@ impl EventWriter {
             path,
         };
         w.write_config(config_toml)?;
-        Ok(w)
+        Ok((w, damage))
     }
 
     fn write_config(&mut self, config_toml: &str) -> Result<(), TrainError> {
@@ -486,7 +509,8 @@ mod tests {
 
         // Resume at step 2048 drops the later event and the old config, writes the new one.
         std::fs::write(&path, &bytes).unwrap();
-        let w = EventWriter::resume(dir.path(), 2048, "seed = 2\n").unwrap();
+        let (w, damage) = EventWriter::resume(dir.path(), 2048, "seed = 2\n").unwrap();
+        assert_eq!(damage, None);
         drop(w);
         let events = read_events(&path).unwrap();
         let steps: Vec<i64> = events
@@ -501,5 +525,38 @@ mod tests {
             .collect();
         assert_eq!(texts.len(), 1);
         assert!(texts[0].contains("seed = 2"));
+    }
+
+    #[test]
+    fn a_garbage_or_zero_filled_tail_keeps_the_good_records_on_resume() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut w = EventWriter::create(dir.path(), "seed = 1\n").unwrap();
+        for step in [2048, 4096, 6144] {
+            w.write_scalars(step, &[("episode_return", step as f64)])
+                .unwrap();
+        }
+        let path = w.path().to_path_buf();
+        drop(w);
+        let good = std::fs::read(&path).unwrap();
+        for tail in [vec![0u8; 4096], b"garbage after a crash".repeat(50)] {
+            let mut bytes = good.clone();
+            bytes.extend(&tail);
+            std::fs::write(&path, &bytes).unwrap();
+            assert!(read_events(&path).is_err());
+            let (w, damage) = EventWriter::resume(dir.path(), 4096, "seed = 1\n").unwrap();
+            drop(w);
+            let damage = damage.expect("the damage is reported");
+            assert!(
+                damage.contains("damaged record") && damage.contains("after step 6144"),
+                "{damage}"
+            );
+            let steps: Vec<i64> = read_events(&path)
+                .unwrap()
+                .iter()
+                .filter(|e| !e.scalars.is_empty())
+                .map(|e| e.step)
+                .collect();
+            assert_eq!(steps, vec![2048, 4096]);
+        }
     }
 }

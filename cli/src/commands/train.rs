@@ -426,7 +426,7 @@ fn print_summary(summary: &critic::RunSummary, recent_return: &str) {
             e.mean_return, e.std_return, e.mean_length, e.value_error
         ),
         None => {
-            println!("  recent training return {recent_return} (no evaluation: eval_every = 0)")
+            println!("  recent training return {recent_return} (no evaluation in this session)")
         }
     }
     println!(
