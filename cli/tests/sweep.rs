@@ -609,3 +609,159 @@ fn sigterm_to_a_sweep_and_its_runs_together_keeps_every_runs_work() {
         assert!(!log.contains("interrupted twice"), "{log}");
     }
 }
+
+/// Stand-ins for Slurm's commands in `dir`, for the failures a real cluster cannot be made to
+/// show on demand (tests/slurm.rs runs the launcher against a real one): `sbatch` prints job
+/// 4242 and `scancel` succeeds, each appending its arguments to `dir/calls`; `squeue` fails,
+/// hangs or lists nothing as the file `dir/squeue` says.
+fn failing_slurm(dir: &Path) -> std::path::PathBuf {
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let calls = dir.join("calls");
+    let mode = dir.join("squeue");
+    std::fs::write(&mode, "empty").unwrap();
+    let scripts = [
+        (
+            "sbatch",
+            format!("echo \"sbatch $*\" >> '{}'\necho 4242", calls.display()),
+        ),
+        (
+            "scancel",
+            format!("echo \"scancel $*\" >> '{}'", calls.display()),
+        ),
+        (
+            "squeue",
+            format!(
+                "case $(cat '{}') in\n  fail) echo 'squeue: error: Unable to contact slurm \
+                 controller (connect failure)' >&2; exit 1 ;;\n  hang) exec sleep 600 ;;\nesac",
+                mode.display()
+            ),
+        ),
+    ];
+    for (name, body) in scripts {
+        let path = bin.join(name);
+        std::fs::write(&path, format!("#!/bin/sh\n{body}\n")).unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    }
+    bin
+}
+
+/// `critic ARGS` with the Slurm commands of `bin` first on PATH, and `fault` as CRITIC_FAULT.
+fn critic_with_slurm(bin: &Path, fault: Option<&str>, args: &[&str]) -> (i32, String) {
+    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap());
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_critic"));
+    cmd.args(args).env("PATH", path);
+    match fault {
+        Some(f) => cmd.env(critic::fault::FAULT_ENV_VAR, f),
+        None => cmd.env_remove(critic::fault::FAULT_ENV_VAR),
+    };
+    let out = cmd.output().unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stderr).into(),
+    )
+}
+
+#[test]
+fn a_failing_or_hanging_squeue_submits_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bin = failing_slurm(tmp.path());
+    let out = tmp.path().join("sweep");
+    let mut args = vec![
+        "sweep",
+        "--algos",
+        "vpg:5",
+        "--seeds",
+        "1-2",
+        "--no-plot",
+        "--launcher",
+        "slurm",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(TINY);
+    let (code, err) = critic_with_slurm(&bin, None, &args);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(manifest(&out).slurm_jobs.len(), 1);
+    let submissions = || {
+        std::fs::read_to_string(tmp.path().join("calls"))
+            .unwrap()
+            .lines()
+            .filter(|l| l.starts_with("sbatch "))
+            .count()
+    };
+    assert_eq!(submissions(), 1);
+
+    // squeue fails: the runs of job 4242 may be running, so nothing is submitted again.
+    std::fs::write(tmp.path().join("squeue"), "fail").unwrap();
+    let (code, err) = critic_with_slurm(&bin, None, &args);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("squeue failed")
+            && err.contains("Unable to contact")
+            && err.contains("nothing was submitted"),
+        "{err}"
+    );
+    assert_eq!(
+        submissions(),
+        1,
+        "a failing squeue led to a second submission"
+    );
+
+    // squeue hangs: given up after --slurm-timeout, nothing submitted.
+    std::fs::write(tmp.path().join("squeue"), "hang").unwrap();
+    let started = Instant::now();
+    let (code, err) =
+        critic_with_slurm(&bin, None, &[&args[..], &["--slurm-timeout", "2"]].concat());
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("did not answer within 2 s") && err.contains("nothing was submitted"),
+        "{err}"
+    );
+    assert!(
+        started.elapsed() < Duration::from_secs(60),
+        "waited {:?}",
+        started.elapsed()
+    );
+    assert_eq!(submissions(), 1);
+}
+
+#[test]
+#[cfg_attr(
+    not(feature = "fault-injection"),
+    ignore = "needs --features fault-injection"
+)]
+fn a_job_the_manifest_cannot_record_is_cancelled() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bin = failing_slurm(tmp.path());
+    let out = tmp.path().join("sweep");
+    let mut args = vec![
+        "sweep",
+        "--algos",
+        "vpg:5",
+        "--seeds",
+        "1",
+        "--no-plot",
+        "--launcher",
+        "slurm",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(TINY);
+    let (code, err) = critic_with_slurm(&bin, Some("submitted-manifest-write:1:ENOSPC"), &args);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("sbatch submitted job 4242")
+            && err.contains("was cancelled")
+            && err.contains("No space left on device"),
+        "{err}"
+    );
+    let calls = std::fs::read_to_string(tmp.path().join("calls")).unwrap();
+    assert!(calls.contains("scancel 4242"), "{calls}");
+    assert!(manifest(&out).slurm_jobs.is_empty());
+    // A rerun submits the runs (once).
+    let (code, err) = critic_with_slurm(&bin, None, &args);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(manifest(&out).slurm_jobs.len(), 1);
+}

@@ -17,8 +17,10 @@
 //! nor queued.
 
 use std::collections::BTreeMap;
+use std::io::Read;
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Output, Stdio};
+use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
 use critic::run::{RunState, read_status};
@@ -45,6 +47,67 @@ pub struct SlurmArgs {
     /// Slurm: an argument passed to sbatch as it is (repeatable), e.g. --sbatch-arg=--mem=4G.
     #[arg(long = "sbatch-arg", value_name = "ARG", allow_hyphen_values = true)]
     sbatch_args: Vec<String>,
+    /// Slurm: seconds to wait for squeue, sbatch or scancel before giving up (submitting
+    /// nothing).
+    #[arg(long, value_name = "S", default_value_t = 120, value_parser = clap::value_parser!(u64).range(1..))]
+    slurm_timeout: u64,
+}
+
+impl SlurmArgs {
+    fn timeout(&self) -> Duration {
+        Duration::from_secs(self.slurm_timeout)
+    }
+}
+
+/// Runs one of Slurm's commands, giving up after `timeout` (a controller that does not answer
+/// makes them retry for a long time): its output, or an error that says what failed.
+fn run_slurm(program: &str, args: &[&str], timeout: Duration) -> Result<Output> {
+    let mut child = Command::new(program)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .with_context(|| {
+            format!("cannot run {program} (is Slurm's client on PATH, and SLURM_CONF set?)")
+        })?;
+    // Read both pipes while waiting, so that a long output cannot block the command.
+    fn drain(pipe: Option<impl Read + Send + 'static>) -> std::thread::JoinHandle<Vec<u8>> {
+        std::thread::spawn(move || {
+            let mut bytes = Vec::new();
+            if let Some(mut pipe) = pipe {
+                let _ = pipe.read_to_end(&mut bytes);
+            }
+            bytes
+        })
+    }
+    let stdout = drain(child.stdout.take());
+    let stderr = drain(child.stderr.take());
+    let start = Instant::now();
+    let status = loop {
+        if let Some(status) = child
+            .try_wait()
+            .context("cannot wait for a Slurm command")?
+        {
+            break status;
+        }
+        if start.elapsed() > timeout {
+            let _ = child.kill();
+            let _ = child.wait();
+            bail!(
+                "`{program} {}` did not answer within {} s (is the Slurm controller up?); \
+                 nothing was submitted. Rerun once it answers, or give a longer --slurm-timeout",
+                args.join(" "),
+                timeout.as_secs()
+            );
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    Ok(Output {
+        status,
+        stdout: stdout.join().unwrap_or_default(),
+        stderr: stderr.join().unwrap_or_default(),
+    })
 }
 
 /// How early Slurm may send the `--signal` warning: it checks time limits about every 30 s and
@@ -147,17 +210,28 @@ impl Standing {
 }
 
 /// The array tasks of `jobs` that Slurm still holds, by run index: `true` when running.
-fn queued_tasks(jobs: &[SlurmJob]) -> Result<BTreeMap<usize, bool>> {
+fn queued_tasks(jobs: &[SlurmJob], timeout: Duration) -> Result<BTreeMap<usize, bool>> {
     let mut out = BTreeMap::new();
     if jobs.is_empty() {
         return Ok(out);
     }
     let ids: Vec<&str> = jobs.iter().map(|j| j.job_id.as_str()).collect();
-    let output = Command::new("squeue")
-        .args(["-h", "-r", "-o", "%i %T", "-j", &ids.join(",")])
-        .output()
-        .context("cannot run squeue (is Slurm's client on PATH, and SLURM_CONF set?)")?;
-    // squeue fails for job ids it no longer knows; then none of them is queued.
+    let ids = ids.join(",");
+    let output = run_slurm("squeue", &["-h", "-r", "-o", "%i %T", "-j", &ids], timeout)?;
+    if !output.status.success() {
+        let error = String::from_utf8_lossy(&output.stderr);
+        // squeue fails so for job ids it no longer knows (long finished): none is queued.
+        if !error.contains("Invalid job id") {
+            bail!(
+                "squeue failed ({}): {}; nothing was submitted, since without Slurm's queue \
+                 the runs still queued or running cannot be told from those to submit again. \
+                 Rerun once squeue works",
+                output.status,
+                error.trim()
+            );
+        }
+        return Ok(out);
+    }
     let text = String::from_utf8_lossy(&output.stdout);
     for line in text.lines() {
         let mut fields = line.split_whitespace();
@@ -305,8 +379,8 @@ exit "$code"
 
 /// Prints where each run of the sweep in `dir` stands (from its `status.json` and Slurm's
 /// queue); returns the runs that are neither finished nor queued.
-pub fn report(dir: &Path, manifest: &Manifest) -> Result<Vec<usize>> {
-    let queued = queued_tasks(&manifest.slurm_jobs)?;
+pub fn report(dir: &Path, manifest: &Manifest, args: &SlurmArgs) -> Result<Vec<usize>> {
+    let queued = queued_tasks(&manifest.slurm_jobs, args.timeout())?;
     let mut todo = Vec::new();
     let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
     for (i, run) in manifest.runs.iter().enumerate() {
@@ -345,7 +419,7 @@ pub fn submit(
     venv: Option<&Path>,
 ) -> Result<()> {
     let dir = &std::path::absolute(dir).context("cannot make the sweep folder's path absolute")?;
-    let todo = report(dir, manifest)?;
+    let todo = report(dir, manifest, args)?;
     if todo.is_empty() {
         eprintln!("nothing to submit: every run is finished or queued");
         return Ok(());
@@ -356,11 +430,8 @@ pub fn submit(
         .with_context(|| format!("cannot create {}", slurm_dir.display()))?;
     let path = slurm_dir.join(format!("sweep-{}.sbatch", manifest.slurm_jobs.len() + 1));
     critic::run::checkpoint::write_durably(&path, script(dir, &exe, &todo, args, venv).as_bytes())?;
-    let out = Command::new("sbatch")
-        .arg("--parsable")
-        .arg(&path)
-        .output()
-        .context("cannot run sbatch (is Slurm's client on PATH, and SLURM_CONF set?)")?;
+    let script_path = path.to_string_lossy();
+    let out = run_slurm("sbatch", &["--parsable", &script_path], args.timeout())?;
     if !out.status.success() {
         bail!(
             "sbatch refused {}: {}",
@@ -385,7 +456,35 @@ pub fn submit(
         script: format!("slurm/{}", path.file_name().unwrap().to_string_lossy()),
     });
     let json = serde_json::to_string_pretty(&manifest).expect("manifest serialises");
-    critic::run::checkpoint::write_durably(&dir.join(MANIFEST_FILE), json.as_bytes())?;
+    let manifest_path = dir.join(MANIFEST_FILE);
+    let recorded = critic::fault::io_point("submitted-manifest-write")
+        .map_err(|e| {
+            anyhow::Error::new(e).context(format!("cannot write {}", manifest_path.display()))
+        })
+        .and_then(|()| {
+            Ok(critic::run::checkpoint::write_durably(
+                &manifest_path,
+                json.as_bytes(),
+            )?)
+        });
+    if let Err(e) = recorded {
+        // A job the manifest does not name would be submitted again by the next rerun, and
+        // its runs trained twice: cancel it.
+        let cancelled =
+            run_slurm("scancel", &[&job_id], args.timeout()).is_ok_and(|o| o.status.success());
+        let what = if cancelled {
+            format!("job {job_id} was cancelled, so nothing is queued twice")
+        } else {
+            format!(
+                "cancelling job {job_id} failed too: cancel it by hand (scancel {job_id}) \
+                 before you rerun, or its runs are submitted twice"
+            )
+        };
+        return Err(e.context(format!(
+            "sbatch submitted job {job_id}, but it could not be recorded in {}; {what}",
+            manifest_path.display()
+        )));
+    }
     println!(
         "submitted job {job_id}: {} tasks ({}); rerun this command to see where they stand",
         todo.len(),

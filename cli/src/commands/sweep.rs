@@ -381,7 +381,7 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
     if args.dry_run {
         // Refused as the sweep itself would refuse it.
         if holds_this_grid(&dir, &grid)? && args.launcher == "slurm" {
-            return super::slurm::report(&dir, &read_manifest(&dir)?).map(|_| ());
+            return super::slurm::report(&dir, &read_manifest(&dir)?, &args.slurm).map(|_| ());
         }
         for (run, plan) in manifest.runs.iter().zip(&planned) {
             let run_dir = dir.join(&run.dir);
