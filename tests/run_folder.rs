@@ -208,13 +208,18 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
 
     let actor = checkpoint.join("actor.bpk");
     let bytes = std::fs::read(&actor).unwrap();
-    let broken_actors_are_named = || {
+    let sums = checkpoint.join(critic::run::checksums::CHECKSUMS_FILE);
+    let broken_actors_are_named = |reseal: bool| {
         for (what, content) in [
             ("truncated", &bytes[..bytes.len() / 2]),
             ("zero-byte", &[][..]),
             ("garbage", &b"not a burnpack file"[..]),
         ] {
             std::fs::write(&actor, content).unwrap();
+            if reseal {
+                std::fs::remove_file(&sums).unwrap();
+                critic::run::checksums::seal(&checkpoint).unwrap();
+            }
             let err = Policy::load(&out, &device)
                 .err()
                 .unwrap_or_else(|| panic!("a {what} actor loads"));
@@ -226,12 +231,32 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
             assert!(err.contains("actor.bpk"), "{what}: {err}");
         }
     };
-    broken_actors_are_named();
+    broken_actors_are_named(false);
 
-    // The checksums named the file each time; without them (a checkpoint of an older critic)
-    // the loaders themselves still do.
-    std::fs::remove_file(checkpoint.join(critic::run::checksums::CHECKSUMS_FILE)).unwrap();
-    broken_actors_are_named();
+    // The checksums named the file each time; with checksums that match the broken file (a
+    // checkpoint made by hand) the loaders themselves still do.
+    broken_actors_are_named(true);
+
+    // A checkpoint without checksums.json is incomplete, and a file it does not list is named.
+    std::fs::write(&actor, &bytes).unwrap();
+    std::fs::remove_file(&sums).unwrap();
+    critic::run::checksums::seal(&checkpoint).unwrap();
+    assert!(Policy::load(&out, &device).is_ok());
+    std::fs::write(checkpoint.join("extra.bin"), b"copied in").unwrap();
+    let err = Policy::load(&out, &device)
+        .err()
+        .expect("an unlisted file loads");
+    assert!(err.to_string().contains("extra.bin is not listed"), "{err}");
+    std::fs::remove_file(checkpoint.join("extra.bin")).unwrap();
+    std::fs::remove_file(&sums).unwrap();
+    let err = Policy::load(&out, &device)
+        .err()
+        .expect("a checkpoint without checksums loads");
+    assert!(
+        err.to_string().contains("incomplete") && err.to_string().contains("checksums.json"),
+        "{err}"
+    );
+    critic::run::checksums::seal(&checkpoint).unwrap();
 
     // Another architecture: the actor of a run with other hidden layers.
     let other = dir.path().join("other");
@@ -242,7 +267,13 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
         .unwrap()
         .unwrap()
         .join("actor.bpk");
+    // Each below with checksums that match the change, so that the loaders themselves speak.
+    let reseal = || {
+        std::fs::remove_file(&sums).unwrap();
+        critic::run::checksums::seal(&checkpoint).unwrap();
+    };
     std::fs::copy(other_actor, &actor).unwrap();
+    reseal();
     let err = Policy::load(&out, &device)
         .err()
         .expect("an actor of another architecture loads");
@@ -255,6 +286,7 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
 
     std::fs::write(checkpoint.join("normalizer.json"), "{\"stats\": 3}").unwrap();
     std::fs::write(&actor, &bytes).unwrap();
+    reseal();
     let err = Policy::load(&out, &device)
         .err()
         .expect("a bad normaliser loads")
@@ -262,6 +294,7 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
     assert!(err.contains("normalizer.json"), "{err}");
 
     std::fs::remove_file(checkpoint.join("critic.bpk")).unwrap();
+    reseal();
     let err = Policy::load(&out, &device)
         .err()
         .expect("a missing critic loads")

@@ -59,43 +59,70 @@ fn corrupt(path: &Path) {
 }
 
 #[test]
-fn a_corrupt_weight_or_optimizer_file_is_refused_by_resume_and_evaluate_naming_it() {
+fn a_corrupt_latest_checkpoint_is_named_by_evaluate_and_resume_goes_on_from_the_previous_one() {
     let dir = tempfile::tempdir().unwrap();
+    let whole = dir.path().join("whole");
+    critic::run(&config(4), &whole, &AtomicBool::new(false), |_, _| {}).unwrap();
+    let rows = |r: &Path| critic::run::progress::comparable_rows(&r.join("progress.csv")).unwrap();
     for file in [ACTOR_FILE, CRITIC_FILE, ACTOR_ADAM_FILE, CRITIC_ADAM_FILE] {
         let run = stopped_run(dir.path(), file, 4, 2);
         let path = latest(&run).join(file);
-        let before = std::fs::read(&path).unwrap();
         corrupt(&path);
         let r = run.to_str().unwrap();
-        for args in [
-            vec!["--resume", r],
-            vec!["--evaluate", r, "--episodes", "1"],
-        ] {
-            let out = critic_cli(&args);
-            let err = String::from_utf8_lossy(&out.stderr);
-            assert!(
-                !out.status.success(),
-                "{args:?} accepted a corrupt {file}: {err}"
-            );
-            assert!(
-                err.contains(file) && err.contains("corrupt"),
-                "{args:?}: {err}"
-            );
-        }
-        // Nothing was changed: the checkpoint is where it was, with the corrupt file as found.
+        let out = critic_cli(&["--evaluate", r, "--episodes", "1"]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(file) && err.contains("corrupt"),
+            "--evaluate took a corrupt {file}: {err}"
+        );
         assert_eq!(latest(&run), run.join("checkpoints/00000002"));
-        assert_ne!(std::fs::read(&path).unwrap(), before);
+        // The run keeps its previous checkpoint, which evaluates ...
+        let previous = run.join("checkpoints/00000001");
+        let out = critic_cli(&["--evaluate", previous.to_str().unwrap(), "--episodes", "1"]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        // ... and --resume goes on from it, to the same end.
+        let out = critic_cli(&["--resume", r]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{file}: {err}");
+        assert!(
+            err.contains(file) && err.contains("resuming from the previous one"),
+            "{file}: {err}"
+        );
+        assert_eq!(rows(&run), rows(&whole), "{file}");
+        let status = critic::run::read_status(&run).unwrap();
+        assert!(
+            status.notes.iter().any(|n| n.contains("previous one")),
+            "{status:?}"
+        );
     }
+    // With no earlier checkpoint, --resume refuses, naming the file, and changes nothing.
+    let run = stopped_run(dir.path(), "first", 4, 1);
+    let path = latest(&run).join(ACTOR_FILE);
+    corrupt(&path);
+    let before = std::fs::read(&path).unwrap();
+    let out = critic_cli(&["--resume", run.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains(ACTOR_FILE) && err.contains("corrupt"),
+        "{err}"
+    );
+    assert_eq!(latest(&run), run.join("checkpoints/00000001"));
+    assert_eq!(std::fs::read(&path).unwrap(), before);
 }
 
 #[test]
 fn counters_that_disagree_with_the_checkpoint_are_refused() {
     let dir = tempfile::tempdir().unwrap();
-    let run = stopped_run(dir.path(), "run", 4, 2);
+    // Stopped at its first checkpoint, so that there is no earlier one to go on from.
+    let run = stopped_run(dir.path(), "run", 4, 1);
     let ckpt = latest(&run);
     let trainer = ckpt.join(TRAINER_FILE);
     let text = std::fs::read_to_string(&trainer).unwrap();
-    let edited = text.replacen("\"iteration\": 2", "\"iteration\": 3", 1);
+    let edited = text.replacen("\"iteration\": 1", "\"iteration\": 3", 1);
     assert_ne!(edited, text);
     std::fs::write(&trainer, edited).unwrap();
     // The checksum catches the edit.
@@ -105,13 +132,14 @@ fn counters_that_disagree_with_the_checkpoint_are_refused() {
         !out.status.success() && err.contains(TRAINER_FILE) && err.contains("corrupt"),
         "{err}"
     );
-    // Without checksums (a checkpoint of an older critic), the counters must still agree with
-    // the folder's name and with each other.
+    // With checksums that match the edit (a checkpoint made by hand), the counters must still
+    // agree with the folder's name and with each other.
     std::fs::remove_file(ckpt.join(critic::run::checksums::CHECKSUMS_FILE)).unwrap();
+    critic::run::checksums::seal(&ckpt).unwrap();
     let out = critic_cli(&["--resume", run.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        !out.status.success() && err.contains("does not agree") && err.contains("iteration 2"),
+        !out.status.success() && err.contains("does not agree") && err.contains("iteration 1"),
         "{err}"
     );
 }
@@ -166,11 +194,16 @@ fn a_lost_latest_pointer_resumes_from_the_newest_complete_checkpoint_and_keeps_i
 fn a_lost_pointer_with_only_corrupt_checkpoints_is_refused_and_nothing_is_deleted() {
     let dir = tempfile::tempdir().unwrap();
     let run = stopped_run(dir.path(), "run", 4, 2);
-    let ckpt = latest(&run);
     std::fs::remove_file(run.join("checkpoints/latest")).unwrap();
-    corrupt(&ckpt.join(ACTOR_FILE));
+    // Both checkpoints the run keeps.
+    let kept = [1, 2].map(|i| run.join(format!("checkpoints/{i:08}")));
+    for ckpt in &kept {
+        corrupt(&ckpt.join(ACTOR_FILE));
+    }
     let out = critic_cli(&["--resume", run.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("is missing"), "{err}");
-    assert!(ckpt.is_dir(), "the checkpoint folder was deleted");
+    for ckpt in &kept {
+        assert!(ckpt.is_dir(), "the checkpoint folder {ckpt:?} was deleted");
+    }
 }

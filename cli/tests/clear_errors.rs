@@ -97,8 +97,10 @@ fn an_emptied_checkpoint_config_is_named_not_read_as_defaults() {
         !out.status.success() && err.contains("config.toml"),
         "{err}"
     );
-    // Without checksums (an older critic's checkpoint) the missing keys say it.
+    // With checksums that match the emptied file (a checkpoint made by hand), the missing keys
+    // say it.
     std::fs::remove_file(ckpt.join(critic::run::checksums::CHECKSUMS_FILE)).unwrap();
+    critic::run::checksums::seal(&ckpt).unwrap();
     let out = critic_in(dir.path(), &["--evaluate", "run", "--episodes", "1"]);
     let (_, err) = text(&out);
     assert!(

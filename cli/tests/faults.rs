@@ -235,8 +235,9 @@ fn evaluate_checks_the_env_against_the_policy() {
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("config.toml is corrupt"), "{err}");
-    // ... and without them (a checkpoint of an older critic) the spaces do.
+    // ... and with checksums that match the edit (a checkpoint made by hand) the spaces do.
     std::fs::remove_file(checkpoint.join(critic::run::checksums::CHECKSUMS_FILE)).unwrap();
+    critic::run::checksums::seal(&checkpoint).unwrap();
     let out = critic_cli(&["--evaluate", r, "--episodes", "1"]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");

@@ -303,13 +303,7 @@ fn a_run_from_before_the_native_envs_resumes_on_gymnasium() {
     );
     let out = critic(&refs(&args(&old)), Some("iteration-logged:4"));
     assert!(!out.status.success());
-    // What an older critic wrote: `Hopper`, meaning Gymnasium's, and no checksums.
-    for file in walk(&old)
-        .into_iter()
-        .filter(|p| p.ends_with(critic::run::checksums::CHECKSUMS_FILE))
-    {
-        std::fs::remove_file(file).unwrap();
-    }
+    // What an older critic wrote: `Hopper`, meaning Gymnasium's.
     for file in walk(&old)
         .into_iter()
         .filter(|p| p.ends_with("config.toml"))
@@ -320,6 +314,13 @@ fn a_run_from_before_the_native_envs_resumes_on_gymnasium() {
             text.replace("env = \"gym:Hopper\"", "env = \"Hopper\""),
         )
         .unwrap();
+    }
+    for sums in walk(&old)
+        .into_iter()
+        .filter(|p| p.ends_with(critic::run::checksums::CHECKSUMS_FILE))
+    {
+        std::fs::remove_file(&sums).unwrap();
+        critic::run::checksums::seal(sums.parent().unwrap()).unwrap();
     }
     let out = critic(&["--resume".as_ref(), old.as_os_str()], None);
     let stderr = String::from_utf8_lossy(&out.stderr);

@@ -154,12 +154,13 @@ fn a_run_killed_anywhere_and_resumed_is_the_uninterrupted_run() {
             String::from_utf8_lossy(&out.stderr)
         );
         assert_same_run(&whole, &parts);
-        // Nothing is left of the interrupted checkpoint writes.
+        // Nothing is left of the interrupted checkpoint writes: the last two checkpoints and
+        // `latest`.
         let left: Vec<_> = std::fs::read_dir(parts.join("checkpoints"))
             .unwrap()
             .map(|e| e.unwrap().file_name())
             .collect();
-        assert_eq!(left.len(), 2, "{left:?}");
+        assert_eq!(left.len(), 3, "{left:?}");
     }
 }
 
@@ -402,8 +403,15 @@ fn resume_refuses_what_it_cannot_do_with_clear_errors() {
     assert!(err.contains("in use by another critic process"), "{err}");
     drop(held);
 
-    // A damaged checkpoint: the error names the file, and the run is left as it was.
+    // A damaged checkpoint with no earlier one to go on from (the run keeps two: the earlier
+    // one is removed here): the error names the file, and the run is left as it was.
     let latest = critic::run::checkpoint::latest(&run).unwrap().unwrap();
+    for entry in std::fs::read_dir(run.join("checkpoints")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() && path != latest {
+            std::fs::remove_dir_all(path).unwrap();
+        }
+    }
     for file in ["actor_adam.bpk", "trainer.json", "envs.json", "critic.bpk"] {
         let path = latest.join(file);
         let good = std::fs::read(&path).unwrap();

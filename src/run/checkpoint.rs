@@ -20,7 +20,8 @@
 //! temporary folder, every file and the folder are fsynced, the folder is renamed to its final
 //! name, and only then is `latest` replaced (write, fsync, rename, fsync the folder). A crash
 //! at any instant therefore leaves `latest` naming a complete checkpoint, the previous one or
-//! the new one; older checkpoints are removed after the switch.
+//! the new one. After the switch, checkpoints older than the previous one are removed: the run
+//! keeps two, so that a corrupted latest checkpoint costs one interval, not the run.
 
 use std::fs::File;
 use std::io::Write;
@@ -441,19 +442,24 @@ pub(crate) fn point_latest_at(run_dir: &Path, checkpoint: &Path) -> Result<(), T
     write_durably(&pointer, format!("{name}\n").as_bytes())
 }
 
-/// Removes the checkpoint folders of `run_dir` older than `keep` and the leftovers of
-/// interrupted writes; a complete checkpoint newer than `keep` is never removed. Best effort:
-/// a leftover costs disk space, never correctness.
+/// Removes the checkpoint folders of `run_dir` older than the one before `keep` (the run
+/// keeps `keep` and its previous checkpoint) and the leftovers of interrupted writes; a
+/// checkpoint newer than `keep` is never removed. Best effort: a leftover costs disk space,
+/// never correctness.
 pub(crate) fn remove_stale(run_dir: &Path, keep: &Path) {
     let root = run_dir.join(CHECKPOINTS_DIR);
     let Ok(entries) = std::fs::read_dir(&root) else {
         return;
     };
     let kept = iteration_of(keep);
+    let previous = checkpoint_folders(run_dir)
+        .into_iter()
+        .filter(|p| iteration_of(p) < kept)
+        .next_back();
     for entry in entries.flatten() {
         let path = entry.path();
         let stale = if is_checkpoint_name(&path) {
-            iteration_of(&path) < kept
+            iteration_of(&path) < kept && Some(&path) != previous.as_ref()
         } else {
             entry.file_name().to_string_lossy().starts_with('.')
         };
@@ -461,4 +467,15 @@ pub(crate) fn remove_stale(run_dir: &Path, keep: &Path) {
             let _ = std::fs::remove_dir_all(&path);
         }
     }
+}
+
+/// The newest checkpoint folder of `run_dir` older than `checkpoint` that passes its
+/// checksums: where a resume goes on from when `checkpoint` is corrupt.
+pub(crate) fn previous_complete(run_dir: &Path, checkpoint: &Path) -> Option<PathBuf> {
+    let before = iteration_of(checkpoint)?;
+    checkpoint_folders(run_dir)
+        .into_iter()
+        .rev()
+        .filter(|dir| iteration_of(dir).is_some_and(|i| i < before))
+        .find(|dir| crate::run::checksums::verify(dir).is_ok())
 }

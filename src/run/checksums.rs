@@ -4,8 +4,8 @@
 //! counters loaded silently.
 //!
 //! `checksums.json` lists every other file of the checkpoint folder with its size and
-//! CRC-32C. It is written last, so a folder without it was never completed; checkpoints of
-//! critic versions before it have none and load without the check.
+//! CRC-32C. It is written last, so a folder without it was never completed, and is refused; so
+//! is a file it does not list.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -62,15 +62,37 @@ pub fn seal(dir: &Path) -> Result<(), TrainError> {
     crate::run::checkpoint::write_json(&dir.join(CHECKSUMS_FILE), &Checksums { files })
 }
 
-/// Checks every file `checksums.json` of the checkpoint folder `dir` lists; an error names
-/// the first file that is missing or differs. Returns whether the folder had checksums
-/// (checkpoints of older critic versions have none).
-pub fn verify(dir: &Path) -> Result<bool, TrainError> {
+/// Checks the checkpoint folder `dir` against its `checksums.json`: an error names the first
+/// file that is missing, differs or is not listed, or says that `checksums.json` itself is
+/// missing (the checkpoint was never completed, or was copied in part).
+pub fn verify(dir: &Path) -> Result<(), TrainError> {
     let path = dir.join(CHECKSUMS_FILE);
     if !path.is_file() {
-        return Ok(false);
+        return Err(TrainError::corrupt(
+            &path,
+            format!(
+                "checkpoint {} is incomplete: it has no {CHECKSUMS_FILE}, which is written last \
+                 (the write or a copy of it was cut short); restore the folder from a copy",
+                dir.display()
+            ),
+        ));
     }
     let sums: Checksums = crate::run::checkpoint::read_json(&path)?;
+    let entries = std::fs::read_dir(dir).map_err(|e| TrainError::io("list", dir, e))?;
+    for entry in entries {
+        let entry = entry.map_err(|e| TrainError::io("list", dir, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name != CHECKSUMS_FILE && !sums.files.contains_key(&name) {
+            return Err(TrainError::corrupt(
+                &entry.path(),
+                format!(
+                    "{} is not listed in {CHECKSUMS_FILE}: it was added to the checkpoint after \
+                     it was written; remove it",
+                    entry.path().display()
+                ),
+            ));
+        }
+    }
     for (name, expected) in &sums.files {
         let file = dir.join(name);
         if !file.is_file() {
@@ -88,8 +110,8 @@ pub fn verify(dir: &Path) -> Result<bool, TrainError> {
                 &file,
                 format!(
                     "checkpoint file {} is corrupt: {} bytes with CRC-32C {}, but {} bytes with \
-                     CRC-32C {} were written; restore it from a copy, or resume from an earlier \
-                     checkpoint",
+                     CRC-32C {} were written; restore it from a copy (`--resume` of a run folder \
+                     goes on from the run's previous checkpoint, which is kept)",
                     file.display(),
                     found.bytes,
                     found.crc32c,
@@ -99,5 +121,5 @@ pub fn verify(dir: &Path) -> Result<bool, TrainError> {
             ));
         }
     }
-    Ok(true)
+    Ok(())
 }

@@ -221,6 +221,27 @@ pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + S
         eprintln!("warning: {note}");
         notes.push(note);
     }
+    // A corrupted latest checkpoint costs one interval: the run goes on from the previous one.
+    let latest = match latest {
+        Some(dir) => match crate::run::checksums::verify(&dir) {
+            Ok(()) => Some(dir),
+            Err(e) => {
+                let Some(previous) = checkpoint::previous_complete(out_dir, &dir) else {
+                    return Err(e);
+                };
+                let note = format!(
+                    "the latest checkpoint cannot be used ({e}); resuming from the previous \
+                     one, {}: the iterations after it are trained again",
+                    previous.display()
+                );
+                eprintln!("warning: {note}");
+                notes.push(note);
+                checkpoint::point_latest_at(out_dir, &previous)?;
+                Some(previous)
+            }
+        },
+        None => None,
+    };
     // This process holds the lock now, so a `running` status was left by a process that died.
     if let Some(status) = read_status(out_dir).filter(|s| s.state == RunState::Running) {
         let note = killed_note(status.checkpoint_iteration);
