@@ -43,11 +43,14 @@ pub use space::{BoxSpace, Space};
 pub use vec_env::{VecEnv, VecEnvState, VecStep, check_observation, check_step, env_seeds};
 
 /// Writes `bytes` to `path` atomically and durably: a temporary file in the same folder (named
-/// after the process, so two writers never share one), fsync, rename over `path`, fsync of the
-/// folder. A crash or a full disk leaves the old file or the new one, never a mix, and no
-/// temporary file is left behind on an error.
+/// after the process and a count of this process's writes, so two writers, threads of one
+/// process included, never share one), fsync, rename over `path`, fsync of the folder. A crash
+/// or a full disk leaves the old file or the new one, never a mix, and no temporary file is left
+/// behind on an error.
 pub fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static WRITES: AtomicU64 = AtomicU64::new(0);
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => std::path::Path::new("."),
@@ -55,9 +58,13 @@ pub fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> std::io::Result
     let name = path
         .file_name()
         .map_or("file".into(), |n| n.to_string_lossy());
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let tmp = dir.join(format!(
+        ".{name}.tmp-{}-{}",
+        std::process::id(),
+        WRITES.fetch_add(1, Ordering::Relaxed)
+    ));
     let written = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
+        let mut f = std::fs::File::create_new(&tmp)?;
         f.write_all(bytes)?;
         f.sync_all()?;
         std::fs::rename(&tmp, path)
@@ -67,4 +74,36 @@ pub fn write_atomically(path: &std::path::Path, bytes: &[u8]) -> std::io::Result
     }
     written?;
     std::fs::File::open(dir)?.sync_all()
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn threads_writing_one_file_atomically_never_tear_it_or_fail() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("status.json");
+        std::thread::scope(|scope| {
+            for t in 0..4u8 {
+                let path = &path;
+                scope.spawn(move || {
+                    let content = vec![b'a' + t; 4096];
+                    for _ in 0..200 {
+                        super::write_atomically(path, &content).unwrap();
+                    }
+                });
+            }
+        });
+        let bytes = std::fs::read(&path).unwrap();
+        assert_eq!(bytes.len(), 4096);
+        assert!(bytes.iter().all(|&b| b == bytes[0]), "a torn file");
+        let names: Vec<String> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(
+            names,
+            vec!["status.json".to_string()],
+            "temporary files left"
+        );
+    }
 }

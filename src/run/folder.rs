@@ -210,7 +210,7 @@ pub fn create_fresh_run_dir(root: &Path, config: &TrainConfig) -> Result<PathBuf
     unreachable!("some suffix is free")
 }
 
-/// Removes the temporary files (`.NAME.tmp-PID`) that an atomic write killed before its rename
+/// Removes the temporary files (`.NAME.tmp-PID-N`) that an atomic write killed before its rename
 /// left in `dir` (a kill -9 during the learning-curve redraw, say). Only for a folder whose
 /// lock this process holds, so no other process is writing them.
 fn remove_leftover_temporaries(dir: &Path) {
