@@ -765,3 +765,63 @@ fn a_job_the_manifest_cannot_record_is_cancelled() {
     assert_eq!(code, 0, "{err}");
     assert_eq!(manifest(&out).slurm_jobs.len(), 1);
 }
+
+#[test]
+fn plot_says_what_it_cannot_read_and_what_it_left_out() {
+    let tmp = tempfile::tempdir().unwrap();
+    let train = |name: &str| {
+        let dir = tmp.path().join("runs").join(name);
+        let (code, _, err) = critic(&[
+            "--algo",
+            "vpg",
+            "--value-steps",
+            "5",
+            "--env",
+            "CartPole-v1",
+            "--total-steps",
+            "4096",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert_eq!(code, 0, "{err}");
+        dir
+    };
+    let good = train("good");
+    let runs = tmp.path().join("runs");
+    let figures = tmp.path().join("figures");
+    let plot = || {
+        critic(&[
+            "plot",
+            runs.to_str().unwrap(),
+            "--out",
+            figures.to_str().unwrap(),
+        ])
+    };
+    // A row with a field missing is left out, and named, never read into other columns.
+    let csv = good.join("progress.csv");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let cut = lines[1].rfind(',').unwrap();
+    lines[1].truncate(cut);
+    std::fs::write(&csv, lines.join("\n") + "\n").unwrap();
+    let (code, _, err) = plot();
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("progress.csv rows 1 do not have the header's number of fields"),
+        "{err}"
+    );
+    // An emptied config.toml is an error that names it, never a run of the defaults' env.
+    let broken = train("broken");
+    std::fs::write(broken.join("config.toml"), "").unwrap();
+    let (code, _, err) = plot();
+    assert_ne!(code, 0, "an empty config.toml was plotted");
+    assert!(err.contains("config.toml") && err.contains("has no `"), "{err}");
+    std::fs::remove_dir_all(&broken).unwrap();
+    // With no run finished, the figures say so.
+    let status = good.join("status.json");
+    let text = std::fs::read_to_string(&status).unwrap();
+    std::fs::write(&status, text.replace("\"finished\"", "\"stopped\"")).unwrap();
+    let (code, _, err) = plot();
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("none of the 1 runs has finished"), "{err}");
+}

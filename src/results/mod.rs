@@ -56,6 +56,8 @@ pub struct RunData {
     pub config: TrainConfig,
     columns: Vec<String>,
     rows: Vec<Vec<Option<f64>>>,
+    /// See [`RunData::damaged_rows`].
+    damaged_rows: Vec<usize>,
     /// See [`RunData::policy_steps_per_iteration`].
     policy_steps_per_iteration: u64,
 }
@@ -67,10 +69,18 @@ impl RunData {
         self.policy_steps_per_iteration
     }
 
-    /// Reads a run folder's `config.toml` and `progress.csv` (or, without it,
+    /// The rows of `progress.csv` (1 for the first after the header) that were left out
+    /// because their number of fields is not the header's: a row cut short or torn would
+    /// otherwise put its values under other columns.
+    pub fn damaged_rows(&self) -> &[usize] {
+        &self.damaged_rows
+    }
+
+    /// Reads a run folder's `config.toml` (which must have every key critic writes: an emptied
+    /// one is an error, never read as the defaults) and `progress.csv` (or, without it,
     /// [`PROGRESS_GZ_FILE`]).
     pub fn load(dir: &Path) -> Result<Self, TrainError> {
-        let config = TrainConfig::load(&dir.join(CONFIG_FILE)).map_err(|e| {
+        let config = TrainConfig::load_complete(&dir.join(CONFIG_FILE)).map_err(|e| {
             TrainError::run_folder(
                 dir,
                 RunFolderProblem::NotARunFolder,
@@ -84,15 +94,23 @@ impl RunData {
     /// A run from its config and the text of its `progress.csv`.
     pub fn from_csv(dir: &Path, config: TrainConfig, csv: &str) -> Self {
         let mut lines = csv.lines();
-        let columns = lines
+        let columns: Vec<String> = lines
             .next()
             .unwrap_or_default()
             .split(',')
             .map(str::to_string)
             .collect();
-        let rows = lines
-            .map(|l| l.split(',').map(|f| f.parse::<f64>().ok()).collect())
-            .collect();
+        let mut damaged_rows = Vec::new();
+        let mut rows = Vec::new();
+        for (i, line) in lines.enumerate() {
+            let fields: Vec<Option<f64>> =
+                line.split(',').map(|f| f.parse::<f64>().ok()).collect();
+            if fields.len() == columns.len() {
+                rows.push(fields);
+            } else {
+                damaged_rows.push(i + 1);
+            }
+        }
         // Read once here: the figures ask for it per column.
         let policy_steps_per_iteration = match &config.algo {
             crate::Algo::Custom(_) => crate::run::read_status(dir)
@@ -105,6 +123,7 @@ impl RunData {
             config,
             columns,
             rows,
+            damaged_rows,
             policy_steps_per_iteration,
         }
     }

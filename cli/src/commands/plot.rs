@@ -33,12 +33,16 @@ pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
 }
 
 /// The finished runs of `runs`, saying which were left out (running, stopped, failed: a sweep
-/// whose tasks still run); all of them when none has finished.
+/// whose tasks still run); all of them, saying so, when none has finished.
 fn only_finished(runs: Vec<critic::results::RunData>) -> Vec<critic::results::RunData> {
     let finished = |r: &critic::results::RunData| {
         critic::run::read_status(&r.dir).is_none_or(|s| s.state == critic::run::RunState::Finished)
     };
     if !runs.iter().any(finished) {
+        eprintln!(
+            "note: none of the {} runs has finished; plotting each as far as it has come",
+            runs.len()
+        );
         return runs;
     }
     let (done, left): (Vec<_>, Vec<_>) = runs.into_iter().partition(finished);
@@ -58,6 +62,18 @@ fn only_finished(runs: Vec<critic::results::RunData>) -> Vec<critic::results::Ru
 /// wrote.
 pub fn draw(dirs: &[PathBuf], out: &std::path::Path, at: &[u64]) -> Result<()> {
     let runs = only_finished(critic::results::collect_runs(dirs)?);
+    for run in &runs {
+        let damaged = run.damaged_rows();
+        if !damaged.is_empty() {
+            let rows: Vec<String> = damaged.iter().map(usize::to_string).collect();
+            eprintln!(
+                "warning: {}: progress.csv rows {} do not have the header's number of fields \
+                 (cut short or torn); they are left out of the figures",
+                run.dir.display(),
+                rows.join(", ")
+            );
+        }
+    }
     let groups = critic::results::group_runs(&runs);
     let written = critic::results::write_report(&runs, out, at)?;
     let envs = critic::results::envs_of(&groups);
