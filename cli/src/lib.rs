@@ -21,8 +21,10 @@ pub(crate) use commands::train::{SWEEP_GONE_SIGNAL, SWEEP_PID_VAR, start_python_
 /// each in its own module of `commands/`.
 pub fn main() -> anyhow::Result<()> {
     critic::flex::alloc::keep_large_allocations_in_heap();
-    let rest = || std::env::args().skip(2);
-    match std::env::args().nth(1).as_deref() {
+    // As OsStrings: a path that is not UTF-8 is an argument like any (`std::env::args` panics).
+    let rest = || std::env::args_os().skip(2);
+    let command = std::env::args_os().nth(1);
+    match command.as_ref().and_then(|c| c.to_str()) {
         Some("bench") => commands::bench::main(rest()),
         Some("bench-memory") => commands::bench_memory::main(rest()),
         Some("sweep") => commands::sweep::main(rest()),

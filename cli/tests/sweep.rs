@@ -815,7 +815,10 @@ fn plot_says_what_it_cannot_read_and_what_it_left_out() {
     std::fs::write(broken.join("config.toml"), "").unwrap();
     let (code, _, err) = plot();
     assert_ne!(code, 0, "an empty config.toml was plotted");
-    assert!(err.contains("config.toml") && err.contains("has no `"), "{err}");
+    assert!(
+        err.contains("config.toml") && err.contains("has no `"),
+        "{err}"
+    );
     std::fs::remove_dir_all(&broken).unwrap();
     // With no run finished, the figures say so.
     let status = good.join("status.json");
@@ -824,4 +827,35 @@ fn plot_says_what_it_cannot_read_and_what_it_left_out() {
     let (code, _, err) = plot();
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("none of the 1 runs has finished"), "{err}");
+}
+
+#[test]
+fn sweep_and_plot_take_a_folder_whose_name_is_not_utf8() {
+    use std::os::unix::ffi::OsStrExt;
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp
+        .path()
+        .join(std::ffi::OsStr::from_bytes(b"caf\xe9-sweep"));
+    let run = |args: &[&std::ffi::OsStr]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_critic"))
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let mut args: Vec<&std::ffi::OsStr> =
+        ["sweep", "--algos", "vpg:5", "--seeds", "1", "--jobs", "1"]
+            .iter()
+            .map(std::ffi::OsStr::new)
+            .collect();
+    args.extend(TINY.iter().map(std::ffi::OsStr::new));
+    args.extend([std::ffi::OsStr::new("--out"), out.as_os_str()]);
+    let (code, err) = run(&args);
+    assert_eq!(code, Some(0), "{err}");
+    let (code, err) = run(&[std::ffi::OsStr::new("plot"), out.as_os_str()]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(out.join("plots").join("summary.md").is_file());
 }

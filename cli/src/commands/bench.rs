@@ -238,8 +238,10 @@ fn train(trainer: &mut Trainer, iterations: u64) -> Result<Training> {
 }
 
 /// `critic bench ...`: parses `args` (the words after `bench`) and prints the table.
-pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
-    let args = BenchArgs::parse_from(std::iter::once("critic bench".to_string()).chain(args));
+pub fn main(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<()> {
+    let args = BenchArgs::parse_from(
+        std::iter::once(std::ffi::OsString::from("critic bench")).chain(args),
+    );
     let algo_name = if args.algo == "vpg" {
         "vpg".to_string()
     } else {

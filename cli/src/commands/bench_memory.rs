@@ -93,9 +93,10 @@ fn measure(algo: &str, args: &BenchMemoryArgs) -> Result<Sample> {
 
 /// `critic bench-memory ...`: parses `args` (the words after `bench-memory`) and prints the
 /// table.
-pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
-    let args =
-        BenchMemoryArgs::parse_from(std::iter::once("critic bench-memory".to_string()).chain(args));
+pub fn main(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<()> {
+    let args = BenchMemoryArgs::parse_from(
+        std::iter::once(std::ffi::OsString::from("critic bench-memory")).chain(args),
+    );
     crate::start_python_if_needed(&args.env, None)?;
     if let Some(algo) = &args.only {
         let s = measure(algo, &args)?;

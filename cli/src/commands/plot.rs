@@ -22,8 +22,9 @@ pub struct PlotArgs {
     at: Vec<u64>,
 }
 
-pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
-    let args = PlotArgs::parse_from(std::iter::once("critic plot".to_string()).chain(args));
+pub fn main(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<()> {
+    let args =
+        PlotArgs::parse_from(std::iter::once(std::ffi::OsString::from("critic plot")).chain(args));
     let out = match (&args.out, args.dirs.as_slice()) {
         (Some(out), _) => out.clone(),
         (None, [dir]) => dir.join("plots"),

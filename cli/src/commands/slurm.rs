@@ -419,6 +419,13 @@ pub fn submit(
     venv: Option<&Path>,
 ) -> Result<()> {
     let dir = &std::path::absolute(dir).context("cannot make the sweep folder's path absolute")?;
+    if dir.to_str().is_none() {
+        bail!(
+            "the sweep folder {} has a path that is not UTF-8, which the batch script cannot \
+             name; give --out a UTF-8 path for a Slurm sweep",
+            dir.display()
+        );
+    }
     let todo = report(dir, manifest, args)?;
     if todo.is_empty() {
         eprintln!("nothing to submit: every run is finished or queued");

@@ -315,9 +315,11 @@ pub struct TaskArgs {
 }
 
 /// `critic sweep-task ...` (see [`TaskArgs`]).
-pub fn task_main(args: impl IntoIterator<Item = String>) -> Result<()> {
+pub fn task_main(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<()> {
     use std::os::unix::process::CommandExt;
-    let args = TaskArgs::parse_from(std::iter::once("critic sweep-task".to_string()).chain(args));
+    let args = TaskArgs::parse_from(
+        std::iter::once(std::ffi::OsString::from("critic sweep-task")).chain(args),
+    );
     let manifest = read_manifest(&args.dir)?;
     let Some(run) = manifest.runs.get(args.index) else {
         bail!(
@@ -350,8 +352,10 @@ pub fn task_main(args: impl IntoIterator<Item = String>) -> Result<()> {
     Err(error).with_context(|| format!("cannot start the run {}", run.name))
 }
 
-pub fn main(args: impl IntoIterator<Item = String>) -> Result<()> {
-    let args = SweepArgs::parse_from(std::iter::once("critic sweep".to_string()).chain(args));
+pub fn main(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<()> {
+    let args = SweepArgs::parse_from(
+        std::iter::once(std::ffi::OsString::from("critic sweep")).chain(args),
+    );
     let grid = Grid {
         envs: args.envs.iter().map(|e| e.trim().to_string()).collect(),
         algos: args.algos.iter().map(|a| a.trim().to_string()).collect(),
