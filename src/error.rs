@@ -143,6 +143,8 @@ pub enum RunFolderProblem {
     NotEmpty,
     /// It is not a sweep or run folder `critic plot` can read.
     NoRuns,
+    /// It was deleted or moved away while a run trained into it.
+    Gone,
 }
 
 impl TrainError {

@@ -859,3 +859,49 @@ fn sweep_and_plot_take_a_folder_whose_name_is_not_utf8() {
     assert_eq!(code, Some(0), "{err}");
     assert!(out.join("plots").join("summary.md").is_file());
 }
+
+#[test]
+fn a_run_folder_deleted_mid_sweep_stays_gone_and_a_rerun_trains_it_again() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("sweep");
+    let args = [
+        "sweep",
+        "--envs",
+        "CartPole-v1",
+        "--algos",
+        "vpg:50",
+        "--seeds",
+        "1",
+        "--total-steps",
+        "400000",
+        "--set",
+        "checkpoint_every=4096",
+        "--jobs",
+        "1",
+        "--no-plot",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let mut sweep = Command::new(env!("CARGO_BIN_EXE_critic"))
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let run = wait_for_rows(&out, 2).remove(0);
+    // The run may write a file while the folder goes: remove until it is gone.
+    while run.exists() {
+        let _ = std::fs::remove_dir_all(&run);
+    }
+    let status = sweep.wait().unwrap();
+    assert!(!status.success(), "the sweep says nothing of the lost run");
+    // Nothing brought the folder back as a half folder without its config.
+    assert!(
+        !run.exists(),
+        "{:?}",
+        std::fs::read_dir(&run).map(|d| d.count())
+    );
+    let (code, _, err) = critic(&args);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(state(&run), Some(critic::run::RunState::Finished));
+}

@@ -402,7 +402,23 @@ pub(crate) fn commit(
     write: impl FnOnce(&Path) -> Result<(), TrainError>,
 ) -> Result<PathBuf, TrainError> {
     let root = run_dir.join(CHECKPOINTS_DIR);
-    std::fs::create_dir_all(&root).map_err(|e| TrainError::io("create", &root, e))?;
+    // Never made again from nothing: a run folder deleted while its run trains stays deleted,
+    // rather than coming back as a half folder without its config.
+    if !run_dir.join(CONFIG_FILE).is_file() {
+        return Err(TrainError::run_folder(
+            run_dir,
+            RunFolderProblem::Gone,
+            format!(
+                "the run folder {} (or its {CONFIG_FILE}) was deleted or moved away while the run \
+                 trained; nothing more is written there (train the run again, into a new folder \
+                 or the same path)",
+                run_dir.display()
+            ),
+        ));
+    }
+    if !root.is_dir() {
+        std::fs::create_dir(&root).map_err(|e| TrainError::io("create", &root, e))?;
+    }
     let name = format!("{iteration:08}");
     let staging = root.join(format!(".{name}.partial-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&staging);

@@ -607,6 +607,10 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Session<P
             .and_then(|c| checkpoint::iteration_of(&c));
         let config = self.trainer.config();
         let on_disk = match on_disk_at {
+            _ if !dir.join(CONFIG_FILE).is_file() => format!(
+                "{} is gone (or lost its {CONFIG_FILE}), and with it what the run had saved.",
+                dir.display()
+            ),
             Some(i) if i >= config.iterations() => format!(
                 "The run's final checkpoint (iteration {i}, {} env steps) is complete in {}; \
                  `critic --resume {}` finishes the run (draws its curve and marks it finished) \
