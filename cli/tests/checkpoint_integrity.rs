@@ -207,3 +207,51 @@ fn a_lost_pointer_with_only_corrupt_checkpoints_is_refused_and_nothing_is_delete
         assert!(ckpt.is_dir(), "the checkpoint folder {ckpt:?} was deleted");
     }
 }
+
+#[test]
+fn a_checkpoint_copied_in_from_another_run_is_never_taken_for_the_runs_own() {
+    let dir = tempfile::tempdir().unwrap();
+    let other = dir.path().join("other");
+    let mut seed2 = config(4);
+    seed2.seed = 2;
+    critic::run(&seed2, &other, &AtomicBool::new(false), |_, _| {}).unwrap();
+    let run = stopped_run(dir.path(), "run", 4, 2);
+    let r = run.to_str().unwrap();
+    // The other run's final checkpoint, copied in and named latest: refused by resume (not
+    // "has finished") and by evaluate.
+    let foreign = run.join("checkpoints/00000004");
+    let copied = Command::new("cp")
+        .arg("-a")
+        .arg(latest(&other))
+        .arg(&foreign)
+        .status()
+        .unwrap();
+    assert!(copied.success());
+    std::fs::write(run.join("checkpoints/latest"), "00000004\n").unwrap();
+    for args in [
+        vec!["--resume", r],
+        vec!["--evaluate", r, "--episodes", "1"],
+    ] {
+        let out = critic_cli(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains("is not this run's") && err.contains("`seed`"),
+            "{args:?}: {err}"
+        );
+    }
+    // With latest lost, the run's own newest checkpoint is found, not the foreign one, and the
+    // run goes on to the same end as an uninterrupted one.
+    std::fs::remove_file(run.join("checkpoints/latest")).unwrap();
+    let out = critic_cli(&["--resume", r]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("00000002"), "{err}");
+    let whole = dir.path().join("whole");
+    critic::run(&config(4), &whole, &AtomicBool::new(false), |_, _| {}).unwrap();
+    let rows = |r: &Path| critic::run::progress::comparable_rows(&r.join("progress.csv")).unwrap();
+    assert_eq!(rows(&run), rows(&whole));
+    assert_eq!(
+        std::fs::read(latest(&run).join(ACTOR_FILE)).unwrap(),
+        std::fs::read(latest(&whole).join(ACTOR_FILE)).unwrap()
+    );
+}

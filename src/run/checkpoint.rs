@@ -282,10 +282,45 @@ pub fn load_module<M: Module>(module: M, path: &Path) -> Result<M, TrainError> {
     })
 }
 
+/// The first key (dotted) in which the config of the checkpoint folder `checkpoint` differs
+/// from the run's `config.toml` in `run_dir`, but for what a resume may change: `Some` for a
+/// checkpoint copied in from another run. `None` when they agree, or when either cannot be
+/// read (the loaders name that).
+pub(crate) fn foreign_key(checkpoint: &Path, run_dir: &Path) -> Option<String> {
+    let run = crate::TrainConfig::load_complete(&run_dir.join(CONFIG_FILE)).ok()?;
+    let mut saved = crate::TrainConfig::load_complete(&checkpoint.join(CONFIG_FILE)).ok()?;
+    // The same task through another implementation (`Hopper`, `gym:Hopper`) is the same run.
+    if critic_envs::task_id(&saved.env) == critic_envs::task_id(&run.env) {
+        saved.env = run.env.clone();
+    }
+    crate::config::first_difference(&saved, &run, &crate::train::resume_may_change())
+}
+
+/// An error unless the checkpoint folder `checkpoint` of the run folder `run_dir` is the run's
+/// own (see [`foreign_key`]).
+pub(crate) fn check_own(checkpoint: &Path, run_dir: &Path) -> Result<(), TrainError> {
+    match foreign_key(checkpoint, run_dir) {
+        None => Ok(()),
+        Some(key) => Err(TrainError::corrupt(
+            &checkpoint.join(CONFIG_FILE),
+            format!(
+                "the checkpoint {} is not this run's: its `{key}` differs from {}'s config.toml \
+                 (it was copied in from another run); remove it, or evaluate it on its own \
+                 (`critic --evaluate {}`)",
+                checkpoint.display(),
+                run_dir.display(),
+                checkpoint.display()
+            ),
+        )),
+    }
+}
+
 /// The checkpoint folder `dir` names: the latest checkpoint when `dir` is a run folder (with
-/// `checkpoints/latest`), else `dir` itself when it holds a checkpoint's files.
+/// `checkpoints/latest`; it must be the run's own, not one copied in from another run), else
+/// `dir` itself when it holds a checkpoint's files.
 pub fn resolve(dir: &Path) -> Result<PathBuf, TrainError> {
     if let Some(latest) = latest(dir)? {
+        check_own(&latest, dir)?;
         return Ok(latest);
     }
     if dir.join(ACTOR_FILE).is_file() || dir.join(TRAINER_FILE).is_file() {
@@ -346,14 +381,13 @@ fn named_latest(run_dir: &Path) -> Result<Option<PathBuf>, TrainError> {
 }
 
 /// The newest checkpoint folder of `run_dir` whose files pass their checksums (see
-/// [`crate::run::checksums`]), for a run folder whose `checkpoints/latest` is missing (deleted by
+/// [`crate::run::checksums`]) and which is the run's own ([`foreign_key`]), for a run folder whose `checkpoints/latest` is missing (deleted by
 /// hand, or lost with a disk's cache): a folder is renamed into place only once complete, so
 /// the newest one that verifies is the run's latest.
 pub(crate) fn newest_complete(run_dir: &Path) -> Option<PathBuf> {
-    checkpoint_folders(run_dir)
-        .into_iter()
-        .rev()
-        .find(|dir| crate::run::checksums::verify(dir).is_ok())
+    checkpoint_folders(run_dir).into_iter().rev().find(|dir| {
+        crate::run::checksums::verify(dir).is_ok() && foreign_key(dir, run_dir).is_none()
+    })
 }
 
 /// Whether the run folder `run_dir` has checkpoint folders but no `checkpoints/latest`.
@@ -493,5 +527,7 @@ pub(crate) fn previous_complete(run_dir: &Path, checkpoint: &Path) -> Option<Pat
         .into_iter()
         .rev()
         .filter(|dir| iteration_of(dir).is_some_and(|i| i < before))
-        .find(|dir| crate::run::checksums::verify(dir).is_ok())
+        .find(|dir| {
+            crate::run::checksums::verify(dir).is_ok() && foreign_key(dir, run_dir).is_none()
+        })
 }

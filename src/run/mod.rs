@@ -242,6 +242,9 @@ pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + S
         },
         None => None,
     };
+    if let Some(dir) = &latest {
+        checkpoint::check_own(dir, out_dir)?;
+    }
     // This process holds the lock now, so a `running` status was left by a process that died.
     if let Some(status) = read_status(out_dir).filter(|s| s.state == RunState::Running) {
         let note = killed_note(status.checkpoint_iteration);
