@@ -235,9 +235,13 @@ fn evaluate_checks_the_env_against_the_policy() {
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("config.toml is corrupt"), "{err}");
-    // ... and with checksums that match the edit (a checkpoint made by hand) the spaces do.
+    // ... and with checksums that match the edit, and the run's config.toml edited the same
+    // way (a run made by hand), the spaces do.
     std::fs::remove_file(checkpoint.join(critic::run::checksums::CHECKSUMS_FILE)).unwrap();
     critic::run::checksums::seal(&checkpoint).unwrap();
+    let run_config = run.join("config.toml");
+    let text = std::fs::read_to_string(&run_config).unwrap();
+    std::fs::write(&run_config, text.replace("CartPole-v1", "Acrobot-v1")).unwrap();
     let out = critic_cli(&["--evaluate", r, "--episodes", "1"]);
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(1), "{err}");

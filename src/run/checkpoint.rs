@@ -320,6 +320,8 @@ pub(crate) fn check_own(checkpoint: &Path, run_dir: &Path) -> Result<(), TrainEr
 /// `dir` itself when it holds a checkpoint's files.
 pub fn resolve(dir: &Path) -> Result<PathBuf, TrainError> {
     if let Some(latest) = latest(dir)? {
+        // A damaged checkpoint is named as such first; only an intact one can be another's.
+        crate::run::checksums::verify(&latest)?;
         check_own(&latest, dir)?;
         return Ok(latest);
     }
