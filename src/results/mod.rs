@@ -103,8 +103,7 @@ impl RunData {
         let mut damaged_rows = Vec::new();
         let mut rows = Vec::new();
         for (i, line) in lines.enumerate() {
-            let fields: Vec<Option<f64>> =
-                line.split(',').map(|f| f.parse::<f64>().ok()).collect();
+            let fields: Vec<Option<f64>> = line.split(',').map(|f| f.parse::<f64>().ok()).collect();
             if fields.len() == columns.len() {
                 rows.push(fields);
             } else {

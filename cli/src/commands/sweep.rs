@@ -91,6 +91,12 @@ fn todo(run_dir: &Path) -> Todo {
     }
 }
 
+/// Whether a run that exited with `status` was stopped by a signal with its checkpoint saved
+/// (exit 130, `status.json` saying `stopped`), rather than failed.
+fn stopped_by_a_signal(status: std::process::ExitStatus, run_dir: &Path) -> bool {
+    status.code() == Some(130) && read_status(run_dir).is_some_and(|s| s.state == RunState::Stopped)
+}
+
 /// A run process in flight.
 struct Running {
     index: usize,
@@ -548,15 +554,25 @@ pub fn main(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<()> {
                         steps - r.steps_at_start.min(steps)
                     ),
                 );
-            } else if signalled > 0 {
+            } else if signalled > 0 || stopped_by_a_signal(status, &run_dir) {
+                // Stopped by this sweep, or by a signal of its own (a SIGTERM sent to the run):
+                // either way with its checkpoint, to resume, not a failure.
                 stopped_runs += 1;
-                let at = match read_status(&run_dir) {
-                    Some(s) if s.state == RunState::Stopped => {
-                        format!("with a checkpoint at {} env steps", s.checkpoint_env_steps)
-                    }
-                    _ => "before its first checkpoint".to_string(),
+                let at = match critic::run::checkpoint::latest(&run_dir).ok().flatten() {
+                    Some(_) => match read_status(&run_dir) {
+                        Some(s) => {
+                            format!("with a checkpoint at {} env steps", s.checkpoint_env_steps)
+                        }
+                        None => "with a checkpoint".to_string(),
+                    },
+                    None => "before its first checkpoint".to_string(),
                 };
-                say(&bar, format!("stopped {} {at}", run.name));
+                let whose = if signalled > 0 {
+                    ""
+                } else {
+                    " (by a signal sent to it)"
+                };
+                say(&bar, format!("stopped {}{whose} {at}", run.name));
             } else {
                 failed.push(run.name.clone());
                 say(
@@ -607,6 +623,13 @@ pub fn main(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<()> {
             failed.len(),
             dir.join(LOGS_DIR).display()
         );
+    }
+    if stopped_runs > 0 {
+        eprintln!(
+            "{stopped_runs} runs were stopped by a signal sent to them, with their checkpoints; \
+             rerun the same command to continue them"
+        );
+        std::process::exit(130);
     }
     Ok(())
 }
