@@ -905,3 +905,56 @@ fn a_run_folder_deleted_mid_sweep_stays_gone_and_a_rerun_trains_it_again() {
     assert_eq!(code, 0, "{err}");
     assert_eq!(state(&run), Some(critic::run::RunState::Finished));
 }
+
+#[test]
+fn a_run_stopped_by_a_signal_of_its_own_is_reported_stopped_not_failed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("own");
+    let out = dir.to_str().unwrap().to_string();
+    let args = [
+        "sweep",
+        "--envs",
+        "CartPole-v1",
+        "--algos",
+        "vpg:300",
+        "--seeds",
+        "1",
+        "--total-steps",
+        "200000",
+        "--set",
+        "num_steps=8",
+        "--jobs",
+        "1",
+        "--no-plot",
+        "--out",
+        &out,
+    ];
+    let run = dir.join("runs/vpg300-CartPole-v1-seed1");
+    let child = Command::new(env!("CARGO_BIN_EXE_critic"))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let rows =
+        || std::fs::read_to_string(run.join("progress.csv")).map_or(0, |t| t.lines().count());
+    let deadline = Instant::now() + Duration::from_secs(300);
+    while rows() <= 3 {
+        assert!(Instant::now() < deadline, "the run did not start");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let pids = children_of(child.id());
+    assert_eq!(pids.len(), 1, "{pids:?}");
+    // SAFETY: signalling a child of our child that it has not reaped.
+    unsafe {
+        libc::kill(pids[0], libc::SIGTERM);
+    }
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(
+        err.contains("(by a signal sent to it) with a checkpoint at") && !err.contains("FAILED"),
+        "{err}"
+    );
+    assert_eq!(state(&run), Some(critic::run::RunState::Stopped));
+}
