@@ -279,6 +279,7 @@ impl Grid {
             ));
         }
         let mut runs: Vec<PlannedRun> = Vec::new();
+        let mut applied = std::collections::BTreeSet::new();
         for &seed in &self.seeds {
             for env in &self.envs {
                 for spec in &self.algos {
@@ -291,8 +292,7 @@ impl Grid {
                     if let Some(steps) = self.total_steps {
                         base.total_steps = steps;
                     }
-                    for (config, sets) in self.combinations(base)? {
-                        config.validate()?;
+                    for (config, sets) in self.combinations(base, &mut applied)? {
                         let mut name = config.algo.label();
                         // An axis of one value is a fixed override: it tells no run apart.
                         for (k, v) in sets.iter().filter(|(k, _)| self.varies(k)) {
@@ -302,12 +302,35 @@ impl Grid {
                             "-{}-seed{seed}",
                             file_safe(&critic_envs::resolve_id(env))
                         ));
+                        config.validate().map_err(|e| {
+                            let sets: Vec<String> =
+                                sets.iter().map(|(k, v)| format!("{k}={v}")).collect();
+                            ConfigError::Invalid(format!(
+                                "the run {name} ({spec} on {env}{}) cannot run: {e}",
+                                if sets.is_empty() {
+                                    String::new()
+                                } else {
+                                    format!(", --set {}", sets.join(" --set "))
+                                }
+                            ))
+                        })?;
                         if !runs.iter().any(|r| r.name == name) {
                             runs.push(PlannedRun { name, sets, config });
                         }
                     }
                 }
             }
+        }
+        if let Some(axis) = self.sets.iter().find(|a| !applied.contains(&a.key)) {
+            return Err(ConfigError::Invalid(format!(
+                "--set {}={} applies to none of the runs: no algorithm of --algos {} has the key \
+                 `{}` (`epochs`, `minibatch_size` and `clip_epsilon` are PPO's, `value_steps` \
+                 VPG's); remove it, or add an algorithm that has it",
+                axis.key,
+                axis.values.join(","),
+                self.algos.join(","),
+                axis.key
+            )));
         }
         Ok(runs)
     }
@@ -318,7 +341,12 @@ impl Grid {
     }
 
     /// `base` with every combination of the `--set` axes that apply to it.
-    fn combinations(&self, base: TrainConfig) -> Result<Vec<Combination>, ConfigError> {
+    /// Adds to `applied` the keys of the axes that apply to it.
+    fn combinations(
+        &self,
+        base: TrainConfig,
+        applied: &mut std::collections::BTreeSet<String>,
+    ) -> Result<Vec<Combination>, ConfigError> {
         let mut out = vec![(base, BTreeMap::new())];
         for axis in &self.sets {
             let mut next = Vec::new();
@@ -326,6 +354,7 @@ impl Grid {
                 for value in &axis.values {
                     match with_key(config, &axis.key, value)? {
                         Some(c) => {
+                            applied.insert(axis.key.clone());
                             let mut s = sets.clone();
                             s.insert(axis.key.clone(), value.clone());
                             next.push((c, s));
@@ -385,6 +414,31 @@ mod tests {
             total_steps: Some(4096),
             sets: vec![],
         }
+    }
+
+    #[test]
+    fn an_axis_that_applies_to_no_run_and_a_run_that_cannot_run_are_named() {
+        let vpg_only = Grid {
+            algos: vec!["vpg:1".into(), "vpg:10".into()],
+            sets: vec![SetAxis::parse("epochs=1,10").unwrap()],
+            ..grid()
+        };
+        let err = vpg_only.runs().unwrap_err().to_string();
+        assert!(
+            err.contains("--set epochs=1,10 applies to none of the runs")
+                && err.contains("vpg:1,vpg:10"),
+            "{err}"
+        );
+        let bad = Grid {
+            sets: vec![SetAxis::parse("num_steps=32,0").unwrap()],
+            ..grid()
+        };
+        let err = bad.runs().unwrap_err().to_string();
+        assert!(
+            err.contains("the run vpg1-num_steps=0-CartPole-v1-seed1")
+                && err.contains("--set num_steps=0"),
+            "{err}"
+        );
     }
 
     #[test]
