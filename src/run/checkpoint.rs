@@ -383,13 +383,23 @@ fn named_latest(run_dir: &Path) -> Result<Option<PathBuf>, TrainError> {
 }
 
 /// The newest checkpoint folder of `run_dir` whose files pass their checksums (see
-/// [`crate::run::checksums`]) and which is the run's own ([`foreign_key`]), for a run folder whose `checkpoints/latest` is missing (deleted by
-/// hand, or lost with a disk's cache): a folder is renamed into place only once complete, so
-/// the newest one that verifies is the run's latest.
+/// [`crate::run::checksums`]) and which is the run's own ([`foreign_key`]), for a run folder
+/// whose `checkpoints/latest` is missing (deleted by hand, or lost with a disk's cache): a
+/// folder is renamed into place only once complete, so the newest one that verifies is the
+/// run's latest.
 pub(crate) fn newest_complete(run_dir: &Path) -> Option<PathBuf> {
-    checkpoint_folders(run_dir).into_iter().rev().find(|dir| {
-        crate::run::checksums::verify(dir).is_ok() && foreign_key(dir, run_dir).is_none()
-    })
+    newest_complete_before(run_dir, u64::MAX)
+}
+
+/// [`newest_complete`] among the checkpoints of `run_dir` before iteration `before`.
+fn newest_complete_before(run_dir: &Path, before: u64) -> Option<PathBuf> {
+    checkpoint_folders(run_dir)
+        .into_iter()
+        .rev()
+        .filter(|dir| iteration_of(dir).is_some_and(|i| i < before))
+        .find(|dir| {
+            crate::run::checksums::verify(dir).is_ok() && foreign_key(dir, run_dir).is_none()
+        })
 }
 
 /// Whether the run folder `run_dir` has checkpoint folders but no `checkpoints/latest`.
@@ -455,32 +465,55 @@ pub(crate) fn commit(
     if !root.is_dir() {
         std::fs::create_dir(&root).map_err(|e| TrainError::io("create", &root, e))?;
     }
-    let name = format!("{iteration:08}");
+    let target = folder_of(run_dir, iteration);
+    let name = target
+        .file_name()
+        .expect("a checkpoint folder")
+        .to_string_lossy()
+        .into_owned();
     let staging = root.join(format!(".{name}.partial-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&staging);
     std::fs::create_dir(&staging).map_err(|e| TrainError::io("create", &staging, e))?;
-    let result = write(&staging).and_then(|()| {
+    // Whether the new folder is in place and `latest` must be switched to it.
+    let renamed = write(&staging).and_then(|()| {
         crate::fault::point("checkpoint-written");
         fsync_dir(&staging)?;
-        let target = root.join(&name);
         if target.exists() {
             // A checkpoint of the same iteration from an earlier, interrupted attempt (or the
             // current one, rewritten on a stop): replace it only if it is not `latest`.
             if named_latest(run_dir)?.as_deref() == Some(target.as_path()) {
-                return Ok(target);
+                return Ok(false);
             }
             std::fs::remove_dir_all(&target).map_err(|e| TrainError::io("replace", &target, e))?;
         }
         std::fs::rename(&staging, &target).map_err(|e| TrainError::io("rename", &staging, e))?;
         fsync_dir(&root)?;
         crate::fault::point("checkpoint-renamed");
-        point_latest_at(run_dir, &target)?;
-        Ok(target)
+        Ok(true)
     });
     let _ = std::fs::remove_dir_all(&staging);
-    let target = result?;
-    remove_stale(run_dir, &target);
+    if renamed? {
+        switch_to(run_dir, &target)?;
+    } else {
+        remove_stale(run_dir, &target);
+    }
     Ok(target)
+}
+
+/// The folder of the checkpoint of `iteration` in the run folder `run_dir`.
+pub(crate) fn folder_of(run_dir: &Path, iteration: u64) -> PathBuf {
+    run_dir
+        .join(CHECKPOINTS_DIR)
+        .join(format!("{iteration:08}"))
+}
+
+/// Makes the complete checkpoint folder `checkpoint` the current one of `run_dir` (`latest`
+/// names it) and removes the checkpoints it makes stale: the second half of [`commit`], also
+/// redone by a resume that finishes a run whose end was cut short.
+pub(crate) fn switch_to(run_dir: &Path, checkpoint: &Path) -> Result<(), TrainError> {
+    point_latest_at(run_dir, checkpoint)?;
+    remove_stale(run_dir, checkpoint);
+    Ok(())
 }
 
 /// Makes `checkpoints/latest` of `run_dir` name the checkpoint folder `checkpoint` (durably).
@@ -521,15 +554,8 @@ pub(crate) fn remove_stale(run_dir: &Path, keep: &Path) {
     }
 }
 
-/// The newest checkpoint folder of `run_dir` older than `checkpoint` that passes its
-/// checksums: where a resume goes on from when `checkpoint` is corrupt.
+/// The newest complete checkpoint of `run_dir` older than `checkpoint` (see
+/// [`newest_complete`]): where a resume goes on from when `checkpoint` is corrupt.
 pub(crate) fn previous_complete(run_dir: &Path, checkpoint: &Path) -> Option<PathBuf> {
-    let before = iteration_of(checkpoint)?;
-    checkpoint_folders(run_dir)
-        .into_iter()
-        .rev()
-        .filter(|dir| iteration_of(dir).is_some_and(|i| i < before))
-        .find(|dir| {
-            crate::run::checksums::verify(dir).is_ok() && foreign_key(dir, run_dir).is_none()
-        })
+    newest_complete_before(run_dir, iteration_of(checkpoint)?)
 }

@@ -526,11 +526,10 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Session<P
             events.sync()?;
         }
         let dir = self.folder.path();
-        let final_checkpoint = dir
-            .join(checkpoint::CHECKPOINTS_DIR)
-            .join(format!("{:08}", self.trainer.iterations_done()));
-        checkpoint::point_latest_at(dir, &final_checkpoint)?;
-        checkpoint::remove_stale(dir, &final_checkpoint);
+        checkpoint::switch_to(
+            dir,
+            &checkpoint::folder_of(dir, self.trainer.iterations_done()),
+        )?;
         #[cfg(feature = "plots")]
         save_curve(dir, self.trainer.config())?;
         Ok(())
