@@ -647,6 +647,18 @@ fn failing_slurm(dir: &Path) -> std::path::PathBuf {
     bin
 }
 
+/// The arguments of a tiny VPG-5 sweep into `out` with `--launcher slurm`.
+fn slurm_sweep(out: &Path, seeds: &str) -> Vec<String> {
+    let mut args: Vec<String> = ["sweep", "--algos", "vpg:5", "--seeds", seeds, "--no-plot"]
+        .iter()
+        .chain(&["--launcher", "slurm", "--out"])
+        .map(|s| s.to_string())
+        .collect();
+    args.push(out.to_str().unwrap().to_string());
+    args.extend(TINY.iter().map(|s| s.to_string()));
+    args
+}
+
 /// `critic ARGS` with the Slurm commands of `bin` first on PATH, and `fault` as CRITIC_FAULT.
 fn critic_with_slurm(bin: &Path, fault: Option<&str>, args: &[&str]) -> (i32, String) {
     let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap());
@@ -668,19 +680,8 @@ fn a_failing_or_hanging_squeue_submits_nothing() {
     let tmp = tempfile::tempdir().unwrap();
     let bin = failing_slurm(tmp.path());
     let out = tmp.path().join("sweep");
-    let mut args = vec![
-        "sweep",
-        "--algos",
-        "vpg:5",
-        "--seeds",
-        "1-2",
-        "--no-plot",
-        "--launcher",
-        "slurm",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend(TINY);
+    let args = slurm_sweep(&out, "1-2");
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let (code, err) = critic_with_slurm(&bin, None, &args);
     assert_eq!(code, 0, "{err}");
     assert_eq!(manifest(&out).slurm_jobs.len(), 1);
@@ -736,19 +737,8 @@ fn a_job_the_manifest_cannot_record_is_cancelled() {
     let tmp = tempfile::tempdir().unwrap();
     let bin = failing_slurm(tmp.path());
     let out = tmp.path().join("sweep");
-    let mut args = vec![
-        "sweep",
-        "--algos",
-        "vpg:5",
-        "--seeds",
-        "1",
-        "--no-plot",
-        "--launcher",
-        "slurm",
-        "--out",
-        out.to_str().unwrap(),
-    ];
-    args.extend(TINY);
+    let args = slurm_sweep(&out, "1");
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let (code, err) = critic_with_slurm(&bin, Some("submitted-manifest-write:1:ENOSPC"), &args);
     assert_eq!(code, 1, "{err}");
     assert!(
