@@ -60,6 +60,28 @@ fn the_finished_refusal_names_the_steps_the_run_trained() {
 }
 
 #[test]
+fn a_resume_on_flex_prints_nothing_from_a_backend_it_does_not_use() {
+    // Burn loads a checkpoint's Adam state on its default device, the first GPU backend
+    // compiled in; without a display, wgpu's probe printed "error: XDG_RUNTIME_DIR is invalid".
+    let dir = tempfile::tempdir().unwrap();
+    assert!(tiny_run(dir.path(), "run", 512).status.success());
+    let out = Command::new(env!("CARGO_BIN_EXE_critic"))
+        .current_dir(dir.path())
+        .args(["--resume", "run", "--total-steps", "1024"])
+        .env_remove(critic::fault::FAULT_ENV_VAR)
+        .env_remove("XDG_RUNTIME_DIR")
+        .env_remove("BURN_DEVICE")
+        .output()
+        .unwrap();
+    let (_, err) = text(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        !err.contains("XDG_RUNTIME_DIR") && !err.lines().any(|l| l.starts_with("error")),
+        "{err}"
+    );
+}
+
+#[test]
 fn resuming_a_checkpoint_folder_names_its_run_folder_and_touches_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let stop_early = tiny_run(dir.path(), "run", 512);
