@@ -50,12 +50,26 @@ pub enum WgpuAdapter {
 /// How many [`quietly`] calls are under way.
 static QUIET: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
+/// The message of the first panic, on any thread, while a [`quietly`] call was under way.
+static FIRST_QUIET_PANIC: std::sync::Mutex<Option<String>> = std::sync::Mutex::new(None);
+
+/// A panic payload's message, if it is a string.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> Option<String> {
+    payload
+        .downcast_ref::<String>()
+        .cloned()
+        .or_else(|| payload.downcast_ref::<&str>().map(|s| s.to_string()))
+}
+
 /// Runs `f`, catching a panic without the panic hook printing it: backends report a missing
 /// device by panicking, on the probing thread or on a device thread of their own. The
 /// process's panic hook is wrapped once (the first time), never swapped back and forth, so a
 /// hook the program sets stays set; while a probe is under way (a moment at start-up) the
 /// wrapper prints no panic message, and it hands every other panic to the hook it wrapped.
-fn quietly<T>(f: impl FnOnce() -> T + std::panic::UnwindSafe) -> std::thread::Result<T> {
+/// On a panic, the error is the first panic's message on any thread during the call (a device
+/// thread's "no such adapter", where the probing thread only sees its channel close), else the
+/// payload's.
+fn quietly<T>(f: impl FnOnce() -> T + std::panic::UnwindSafe) -> Result<T, Option<String>> {
     use std::sync::atomic::Ordering;
     static WRAP: std::sync::Once = std::sync::Once::new();
     WRAP.call_once(|| {
@@ -63,13 +77,20 @@ fn quietly<T>(f: impl FnOnce() -> T + std::panic::UnwindSafe) -> std::thread::Re
         std::panic::set_hook(Box::new(move |info| {
             if QUIET.load(Ordering::SeqCst) == 0 {
                 previous(info);
+            } else if let Ok(mut first) = FIRST_QUIET_PANIC.lock() {
+                first.get_or_insert_with(|| {
+                    panic_message(info.payload()).unwrap_or_else(|| info.to_string())
+                });
             }
         }));
     });
+    let first = || FIRST_QUIET_PANIC.lock().ok().and_then(|mut m| m.take());
     QUIET.fetch_add(1, Ordering::SeqCst);
+    first();
     let result = std::panic::catch_unwind(f);
     QUIET.fetch_sub(1, Ordering::SeqCst);
-    result
+    let first = first();
+    result.map_err(|payload| first.or_else(|| panic_message(payload.as_ref())))
 }
 
 impl fmt::Display for DeviceSpec {
@@ -224,13 +245,9 @@ impl DeviceSpec {
         match result {
             Ok(6.0) => Ok(device),
             Ok(v) => Err(self.unavailable(format!("a test sum gave {v}, not 6"))),
-            Err(panic) => {
-                let reason = panic
-                    .downcast_ref::<String>()
-                    .cloned()
-                    .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
-                    .unwrap_or_else(|| "the backend failed to start".into());
-                Err(self.unavailable(reason))
+            Err(reason) => {
+                Err(self
+                    .unavailable(reason.unwrap_or_else(|| "the backend failed to start".into())))
             }
         }
     }
@@ -248,9 +265,10 @@ impl DeviceSpec {
             }
             _ => "choose another device (`--device flex`)",
         };
+        let reason = reason.lines().next().unwrap_or_default();
         DeviceError::Unavailable {
             device: self.to_string(),
-            reason: reason.lines().next().unwrap_or_default().to_string(),
+            reason: wgpu_adapter_reason(reason).unwrap_or_else(|| reason.to_string()),
             fix,
         }
     }
@@ -260,6 +278,32 @@ impl DeviceSpec {
     pub fn is_flex(device: &Device) -> bool {
         *device == Device::flex()
     }
+}
+
+/// wgpu's "no such adapter" error (`AdapterUnavailable { .., message: "No Discrete GPU device
+/// found, adapters [AdapterInfo { name: "llvmpipe ..", .., device_type: Cpu, .. }] }`) said
+/// briefly: its message and each adapter's name and type. `None` for any other error.
+fn wgpu_adapter_reason(raw: &str) -> Option<String> {
+    let message = raw.split_once("message: \"")?.1;
+    let (message, adapters) = message.split_once(", adapters [").unwrap_or((message, ""));
+    let field = |text: &str, key: &str, ends: &[char]| {
+        let value = text.split_once(key)?.1;
+        let end = value.find(ends).unwrap_or(value.len());
+        Some(value[..end].to_string())
+    };
+    let found: Vec<String> = adapters
+        .split("AdapterInfo {")
+        .skip(1)
+        .filter_map(|a| {
+            let name = field(a, "name: \\\"", &['\\', '"'])?;
+            let kind = field(a, "device_type: ", &[',', ' ', '}']).unwrap_or_default();
+            Some(format!("{kind} adapter {name}"))
+        })
+        .collect();
+    Some(match found.is_empty() {
+        true => message.trim_end_matches(['"', ' ', '}']).to_string(),
+        false => format!("{message}; wgpu's adapters: {}", found.join(", ")),
+    })
 }
 
 fn unknown(name: &str) -> String {
@@ -285,6 +329,16 @@ mod tests {
             let err = DeviceSpec::parse(bad).unwrap_err();
             assert!(err.contains("known devices"), "{err}");
         }
+    }
+
+    #[test]
+    fn wgpus_missing_adapter_error_is_said_briefly() {
+        let raw = r#"Unable to acquire wgpu device: AdapterUnavailable { device: WgpuDevice { kind: DiscreteGpu(1), backend: Auto }, message: "No Discrete GPU device found, adapters [AdapterInfo { name: \"llvmpipe (LLVM 15.0.6, 256 bits)\", vendor: 65541, device: 0, device_type: Cpu, driver: \"llvmpipe\" }]" }"#;
+        assert_eq!(
+            wgpu_adapter_reason(raw).unwrap(),
+            "No Discrete GPU device found; wgpu's adapters: Cpu adapter llvmpipe (LLVM 15.0.6, 256 bits)"
+        );
+        assert_eq!(wgpu_adapter_reason("no GPU"), None);
     }
 
     #[test]

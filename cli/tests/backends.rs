@@ -113,7 +113,8 @@ mod wgpu {
         assert!(
             err.contains("device `wgpu:7` is not available on this machine")
                 && err.contains("mesa-vulkan-drivers")
-                && !err.contains("panicked"),
+                && !err.contains("panicked")
+                && !err.contains("RecvError"),
             "{err}"
         );
         assert!(!run.exists(), "a run folder was left behind");
