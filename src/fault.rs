@@ -4,7 +4,9 @@
 //! first (or `N`-th) time it passes the point `NAME`, as a crash or power cut would, so tests
 //! can stop a run at an exact place, such as between writing a checkpoint and switching to it.
 //! `CRITIC_FAULT=NAME:N:ENOSPC` makes the `N`-th pass of a write point ([`io_point`]) fail as a
-//! full disk does instead. Without the variable each point costs one read of a cached flag.
+//! full disk does instead, and `CRITIC_FAULT=NAME:N:FULL` makes that pass and every later pass
+//! of any write point fail so, as a disk that stays full does. Without the variable each point
+//! costs one read of a cached flag.
 //!
 //! Only builds with the cargo feature `fault-injection` (which `scripts/test.sh` turns on) have
 //! the points; in every other build [`point`] and [`io_point`] do nothing, so a program that
@@ -22,13 +24,19 @@ pub const FAULT_ENV_VAR: &str = "CRITIC_FAULT";
 struct Target {
     point: String,
     pass: u64,
+    /// Whether the pass fails as a full disk (rather than killing the process).
     full_disk: bool,
+    /// Whether every later pass of any write point fails as a full disk too.
+    stays_full: bool,
 }
 
 #[cfg(feature = "fault-injection")]
 static TARGET: OnceLock<Option<Target>> = OnceLock::new();
 #[cfg(feature = "fault-injection")]
 static PASSES: AtomicU64 = AtomicU64::new(0);
+/// Set once a `FULL` target was hit: the disk stays full.
+#[cfg(feature = "fault-injection")]
+static DISK_FULL: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// Kills the process here if `CRITIC_FAULT` names this point (and this is the N-th pass); a
 /// no-op without the `fault-injection` feature.
@@ -54,16 +62,20 @@ fn hit(name: &str) -> Option<bool> {
         let mut parts = spec.split(':');
         let point = parts.next()?.to_string();
         let pass = parts.next().and_then(|n| n.parse().ok()).unwrap_or(1);
-        let full_disk = parts.next() == Some("ENOSPC");
+        let mode = parts.next();
         Some(Target {
             point,
             pass,
-            full_disk,
+            full_disk: matches!(mode, Some("ENOSPC" | "FULL")),
+            stays_full: mode == Some("FULL"),
         })
     });
     let target = target.as_ref()?;
-    (target.point == name && PASSES.fetch_add(1, Ordering::SeqCst) + 1 == target.pass)
-        .then_some(target.full_disk)
+    let hit = target.point == name && PASSES.fetch_add(1, Ordering::SeqCst) + 1 == target.pass;
+    if hit && target.stays_full {
+        DISK_FULL.store(true, Ordering::SeqCst);
+    }
+    hit.then_some(target.full_disk)
 }
 
 #[cfg(feature = "fault-injection")]
@@ -86,7 +98,11 @@ pub fn point(name: &str) {
 /// with `ENOSPC` (and this is the N-th pass), kills the process if it names it without.
 #[cfg(feature = "fault-injection")]
 pub fn io_point(name: &str) -> std::io::Result<()> {
-    match hit(name) {
+    let hit = hit(name);
+    if DISK_FULL.load(Ordering::SeqCst) {
+        return Err(std::io::Error::from_raw_os_error(libc::ENOSPC));
+    }
+    match hit {
         Some(true) => Err(std::io::Error::from_raw_os_error(libc::ENOSPC)),
         Some(false) => {
             kill();

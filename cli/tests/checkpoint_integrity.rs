@@ -149,9 +149,23 @@ fn a_lost_latest_pointer_resumes_from_the_newest_complete_checkpoint_and_keeps_i
     let dir = tempfile::tempdir().unwrap();
     let whole = dir.path().join("whole");
     critic::run(&config(5), &whole, &AtomicBool::new(false), |_, _| {}).unwrap();
-    let run = stopped_run(dir.path(), "parts", 5, 3);
+    // Deleted, or emptied (as a crash can leave a file being replaced on some file systems).
+    for how in ["missing", "empty"] {
+        resumes_without_its_pointer(&whole, &dir.path().join(how), how);
+    }
+}
+
+/// Asserts that a stopped run whose `checkpoints/latest` is `how` ("missing" or "empty")
+/// evaluates and resumes from its newest complete checkpoint into the run `whole`.
+fn resumes_without_its_pointer(whole: &Path, parent: &Path, how: &str) {
+    std::fs::create_dir_all(parent).unwrap();
+    let run = stopped_run(parent, "parts", 5, 3);
     let ckpt = latest(&run);
-    std::fs::remove_file(run.join("checkpoints/latest")).unwrap();
+    let pointer = run.join("checkpoints/latest");
+    match how {
+        "missing" => std::fs::remove_file(&pointer).unwrap(),
+        _ => std::fs::write(&pointer, "").unwrap(),
+    }
     // Evaluation finds it too.
     let eval = critic_cli(&["--evaluate", run.to_str().unwrap(), "--episodes", "1"]);
     assert!(
@@ -163,8 +177,8 @@ fn a_lost_latest_pointer_resumes_from_the_newest_complete_checkpoint_and_keeps_i
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
     assert!(
-        err.contains("was missing") && err.contains("00000003"),
-        "{err}"
+        err.contains(&format!("was {how}")) && err.contains("00000003"),
+        "{how}: {err}"
     );
     assert!(
         !ckpt.exists() || latest(&run) == ckpt,
@@ -184,7 +198,7 @@ fn a_lost_latest_pointer_resumes_from_the_newest_complete_checkpoint_and_keeps_i
     ] {
         assert_eq!(
             std::fs::read(latest(&run).join(file)).unwrap(),
-            std::fs::read(latest(&whole).join(file)).unwrap(),
+            std::fs::read(latest(whole).join(file)).unwrap(),
             "{file}"
         );
     }

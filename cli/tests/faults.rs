@@ -455,6 +455,45 @@ fn a_full_disk_at_the_very_end_leaves_a_run_that_resume_finishes() {
     }
 }
 
+#[test]
+#[cfg_attr(
+    not(feature = "fault-injection"),
+    ignore = "needs --features fault-injection"
+)]
+fn a_run_failing_on_a_disk_that_stays_full_records_that_it_failed() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = write_config(
+        dir.path(),
+        "short.toml",
+        "env = \"CartPole-v1\"\ntotal_steps = 4096\ncheckpoint_every = 4096\n\
+         [algo]\nname = \"vpg\"\nvalue_steps = 3\n",
+    );
+    let run = dir.path().join("run");
+    let r = run.to_str().unwrap();
+    // The disk fills while the final curve is written and stays full: no new status.json fits.
+    let out = Command::new(env!("CARGO_BIN_EXE_critic"))
+        .args(["--config", cfg.to_str().unwrap(), "--out", r])
+        .env(critic::fault::FAULT_ENV_VAR, "curve-write:1:FULL")
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("No space left on device"), "{err}");
+    let status = critic::run::read_status(&run).expect("status.json reads");
+    assert_eq!(status.state, critic::run::RunState::Failed, "{err}");
+    assert!(!critic::run::was_killed(&run));
+    // Once there is room, --resume finishes it, and calls it neither killed nor lost.
+    let out = critic_cli(&["--resume", r]);
+    let err = stderr(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("without a chance to save"), "{err}");
+    assert_eq!(
+        critic::run::read_status(&run).unwrap().state,
+        critic::run::RunState::Finished
+    );
+}
+
 #[cfg(feature = "gymnasium")]
 mod gymnasium {
     use super::*;

@@ -209,7 +209,7 @@ fn an_external_sigkill_at_a_random_moment_loses_nothing() {
     let out = critic_cli(&["--resume", p], None);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
-    assert!(err.contains("killed without a chance to save"), "{err}");
+    assert!(err.contains("ended without a chance to save"), "{err}");
     assert!(!critic::run::was_killed(&parts));
     assert_same_run(&whole, &parts);
 }

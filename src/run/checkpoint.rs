@@ -349,7 +349,7 @@ pub fn resolve(dir: &Path) -> Result<PathBuf, TrainError> {
 }
 
 /// The current checkpoint of the run folder `run_dir`, if it has one: the one
-/// `checkpoints/latest` names, or where that file is missing, the newest complete one
+/// `checkpoints/latest` names, or where that file is missing or empty, the newest complete one
 /// (`newest_complete`).
 pub fn latest(run_dir: &Path) -> Result<Option<PathBuf>, TrainError> {
     match named_latest(run_dir)? {
@@ -358,22 +358,26 @@ pub fn latest(run_dir: &Path) -> Result<Option<PathBuf>, TrainError> {
     }
 }
 
-/// The checkpoint `checkpoints/latest` of `run_dir` names; `None` without that file.
+/// The checkpoint `checkpoints/latest` of `run_dir` names; `None` without that file, or when
+/// it is empty (as a file being replaced can be after a crash on some file systems).
 fn named_latest(run_dir: &Path) -> Result<Option<PathBuf>, TrainError> {
     let pointer = run_dir.join(CHECKPOINTS_DIR).join(LATEST_FILE);
-    let name = match std::fs::read_to_string(&pointer) {
-        Ok(name) => name.trim().to_string(),
+    let name = match std::fs::read(&pointer) {
+        Ok(bytes) => String::from_utf8_lossy(&bytes).trim().to_string(),
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
         Err(e) => return Err(TrainError::io("read", &pointer, e)),
     };
-    let valid = !name.is_empty() && name.bytes().all(|b| b.is_ascii_digit());
+    if name.is_empty() {
+        return Ok(None);
+    }
+    let valid = name.bytes().all(|b| b.is_ascii_digit());
     let dir = run_dir.join(CHECKPOINTS_DIR).join(&name);
     if !valid || !dir.is_dir() {
         return Err(TrainError::corrupt(
             &pointer,
             format!(
-                "{} names checkpoint `{name}`, which is not in {}; the run folder was changed by \
-                 hand",
+                "{} names checkpoint `{name}`, which is not in {}; the file was damaged or changed \
+                 by hand (delete it: `--resume` then goes on from the newest complete checkpoint)",
                 pointer.display(),
                 run_dir.join(CHECKPOINTS_DIR).display()
             ),
@@ -402,10 +406,17 @@ fn newest_complete_before(run_dir: &Path, before: u64) -> Option<PathBuf> {
         })
 }
 
-/// Whether the run folder `run_dir` has checkpoint folders but no `checkpoints/latest`.
-pub(crate) fn latest_is_missing(run_dir: &Path) -> bool {
-    !run_dir.join(CHECKPOINTS_DIR).join(LATEST_FILE).exists()
-        && !checkpoint_folders(run_dir).is_empty()
+/// How `checkpoints/latest` of `run_dir` is lost where the folder has checkpoint folders:
+/// `Some("missing")` or `Some("empty")`; `None` where it names one (or there are none).
+pub(crate) fn lost_latest(run_dir: &Path) -> Option<&'static str> {
+    if checkpoint_folders(run_dir).is_empty() {
+        return None;
+    }
+    match std::fs::read(run_dir.join(CHECKPOINTS_DIR).join(LATEST_FILE)) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Some("missing"),
+        Ok(bytes) if bytes.iter().all(u8::is_ascii_whitespace) => Some("empty"),
+        _ => None,
+    }
 }
 
 /// The checkpoint folders of `run_dir` (`checkpoints/NNNNNNNN`), oldest first.

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::TrainConfig;
 use crate::error::{RunFolderProblem, TrainError};
-use crate::run::checkpoint::{CONFIG_FILE, write_durably};
+use crate::run::checkpoint::CONFIG_FILE;
 
 /// The lock file a training process holds (`flock`) for as long as it uses the folder.
 pub const LOCK_FILE: &str = ".lock";
@@ -75,14 +75,17 @@ pub fn was_killed(dir: &Path) -> bool {
     read_status(dir).is_some_and(|s| s.state == RunState::Running) && !is_locked(dir)
 }
 
+/// What can end a run so that [`was_killed`] holds: the causes a message names.
+pub const KILLED_CAUSES: &str = "a SIGKILL (`kill -9`, or the kernel's out-of-memory killer: \
+     `dmesg | grep -i oom` tells), a power cut, or an error the run could not record (a disk \
+     too full even to update status.json: `df` tells)";
+
 /// The sentence that tells a user a run was killed (see [`was_killed`]).
 pub(crate) fn killed_note(checkpoint_iteration: u64) -> String {
     format!(
-        "the run's last session was killed without a chance to save (status.json said \
-         `running` but no process held the run's lock): a SIGKILL such as the kernel's \
-         out-of-memory killer's (`dmesg | grep -i oom` tells), a `kill -9` or a power cut; \
-         the iterations after its latest checkpoint (iteration {checkpoint_iteration}) are \
-         trained again"
+        "the run's last session ended without a chance to save (status.json said `running` but \
+         no process held the run's lock): {KILLED_CAUSES}; the iterations after its latest \
+         checkpoint (iteration {checkpoint_iteration}) are trained again"
     )
 }
 
@@ -166,10 +169,22 @@ impl RunFolder {
         &self.dir
     }
 
-    /// Writes `status.json`.
+    /// Writes `status.json`: as a new file renamed over the old one, or, where the disk is too
+    /// full for a new file, over the old one in place (its blocks are allocated already), so
+    /// that a run that fails on a full disk still records that it failed and is not taken
+    /// later for one that was killed.
     pub fn write_status(&self, status: &RunStatus) -> Result<(), TrainError> {
+        let path = self.dir.join(STATUS_FILE);
         let text = serde_json::to_string_pretty(status).expect("status serialises");
-        write_durably(&self.dir.join(STATUS_FILE), text.as_bytes())
+        let written = crate::fault::io_point("status-write")
+            .and_then(|()| critic_envs::write_atomically(&path, text.as_bytes()));
+        match written {
+            Err(e) if e.kind() == std::io::ErrorKind::StorageFull => {
+                overwrite_in_place(&path, text.as_bytes()).map_err(|_| e)
+            }
+            other => other,
+        }
+        .map_err(|e| TrainError::io("write", &path, e))
     }
 
     /// Removes the folder if it holds nothing but the lock (a run that failed before writing
@@ -182,6 +197,19 @@ impl RunFolder {
             let _ = std::fs::remove_dir(&self.dir);
         }
     }
+}
+
+/// Writes `text` over the existing file `path` from its start, padded with spaces to the old
+/// length (JSON allows trailing whitespace), and syncs it: the file's blocks are allocated
+/// already, so this needs no free space where the text is no longer than a block. Not atomic:
+/// the fallback of [`RunFolder::write_status`] for a full disk only.
+fn overwrite_in_place(path: &Path, text: &[u8]) -> std::io::Result<()> {
+    let mut file = std::fs::OpenOptions::new().write(true).open(path)?;
+    let old_len = usize::try_from(file.metadata()?.len()).unwrap_or(usize::MAX);
+    let mut padded = text.to_vec();
+    padded.resize(padded.len().max(old_len), b' ');
+    file.write_all(&padded)?;
+    file.sync_all()
 }
 
 /// Creates a fresh run folder under `root` for `config` and returns it: `ALGO-ENV-seedSEED`

@@ -29,8 +29,8 @@ use std::time::Instant;
 
 pub(crate) use folder::killed_note;
 pub use folder::{
-    FolderLock, LOCK_FILE, RunFolder, RunState, RunStatus, STATUS_FILE, create_fresh_run_dir,
-    is_locked, read_status, was_killed,
+    FolderLock, KILLED_CAUSES, LOCK_FILE, RunFolder, RunState, RunStatus, STATUS_FILE,
+    create_fresh_run_dir, is_locked, read_status, was_killed,
 };
 
 use crate::algo::{Algo, PolicyUpdate};
@@ -193,13 +193,13 @@ pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + S
     let folder = RunFolder::open(out_dir)?;
     let saved = TrainConfig::load_complete(&out_dir.join(CONFIG_FILE))?;
     check_resume_config(out_dir, &saved, config)?;
-    let pointer_missing = checkpoint::latest_is_missing(out_dir);
+    let lost_pointer = checkpoint::lost_latest(out_dir);
     let latest = checkpoint::latest(out_dir)?;
     let mut notes = Vec::new();
-    if pointer_missing {
+    if let Some(how) = lost_pointer {
         let note = match &latest {
             Some(dir) => format!(
-                "{}/{} was missing: resuming from the newest complete checkpoint, {}",
+                "{}/{} was {how}: resuming from the newest complete checkpoint, {}",
                 checkpoint::CHECKPOINTS_DIR,
                 checkpoint::LATEST_FILE,
                 dir.display()
@@ -209,7 +209,7 @@ pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + S
                     out_dir,
                     RunFolderProblem::NoIntactCheckpoint,
                     format!(
-                        "{}/{} is missing and no checkpoint folder in {} passes its checksums; \
+                        "{}/{} is {how} and no checkpoint folder in {} passes its checksums; \
                          nothing was changed (restore the folder from a copy, or start a new run)",
                         checkpoint::CHECKPOINTS_DIR,
                         checkpoint::LATEST_FILE,

@@ -395,15 +395,18 @@ pub fn main(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<()> {
         }
         for (run, plan) in manifest.runs.iter().zip(&planned) {
             let run_dir = dir.join(&run.dir);
-            let state = match todo(&run_dir) {
-                Todo::Done => "finished",
-                _ if critic::run::is_locked(&run_dir) => "running (another process trains it)",
-                _ if critic::run::was_killed(&run_dir) => {
-                    "killed (status.json says running but no process holds its lock: SIGKILL \
-                     or the out-of-memory killer), to resume"
+            let state: String = match todo(&run_dir) {
+                Todo::Done => "finished".into(),
+                _ if critic::run::is_locked(&run_dir) => {
+                    "running (another process trains it)".into()
                 }
-                Todo::Resume => "to resume",
-                Todo::Start => "to start",
+                _ if critic::run::was_killed(&run_dir) => format!(
+                    "ended without a word (status.json says running but no process holds its \
+                     lock: {}), to resume",
+                    critic::run::KILLED_CAUSES
+                ),
+                Todo::Resume => "to resume".into(),
+                Todo::Start => "to start".into(),
             };
             println!(
                 "{}  {} env steps  {state}",
@@ -509,9 +512,10 @@ pub fn main(args: impl IntoIterator<Item = std::ffi::OsString>) -> Result<()> {
                 say(
                     &bar,
                     format!(
-                        "{}: was killed (status.json said running, no process held its lock: \
-                         SIGKILL or the out-of-memory killer); resuming it from its latest checkpoint",
-                        run.name
+                        "{}: ended without a word (status.json said running, no process held its \
+                         lock: {}); resuming it from its latest checkpoint",
+                        run.name,
+                        critic::run::KILLED_CAUSES
                     ),
                 );
             }
