@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # A project of its own that depends on critic (issue: critic as a library): a scratch crate
 # in a temporary folder, outside this workspace, takes `critic` by path with its default
-# features and trains CartPole through the public API, in an environment without the venv
-# and without MuJoCo's variables. `cargo tree -e normal` of it must show no pyo3, clap or
-# plotters. The target folder is shared (CARGO_TARGET_DIR, default this repo's target/), so
-# dependencies with the same features are built once; Burn is built once more, without the
-# test build's extra backends.
+# features and type-checks a program that trains CartPole through the public API (the API's
+# training itself is tested inside the workspace: tests/embed.rs), in an environment without
+# the venv and without MuJoCo's variables. `cargo tree -e normal` of it must show no pyo3, clap
+# or plotters. The target folder is shared (CARGO_TARGET_DIR, default this repo's target/): the
+# check takes the dependencies `cargo doc -p critic` checked (scripts/test.sh runs it first), so
+# it checks critic alone, where a build of its own would build Burn's stack once more.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 target="${CARGO_TARGET_DIR:-$repo/target}"
@@ -52,5 +53,5 @@ if grep -E "^.*(pyo3|clap|plotters|indicatif|anyhow|ctrlc|mujoco-rs) v" <<<"$tre
   exit 1
 fi
 env -u CRITIC_VENV -u VIRTUAL_ENV -u MUJOCO_DYNAMIC_LINK_DIR -u PYTHONHOME -u PYTHONPATH \
-  CARGO_TARGET_DIR="$target" cargo run --release --quiet
-echo "dependent-test.sh: a crate outside the workspace builds critic with its defaults and trains"
+  CARGO_TARGET_DIR="$target" cargo check --quiet
+echo "dependent-test.sh: a crate outside the workspace type-checks against critic with its defaults"

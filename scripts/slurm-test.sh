@@ -10,9 +10,26 @@
 #
 # Usage: bash scripts/slurm-test.sh [FEATURES]   (scripts/test.sh passes its own features, so
 # that the test build shares the suite's)
+#        bash scripts/slurm-test.sh --binary [FEATURES]   builds the tests and prints the test
+#        binary's path; with that path in SLURM_TEST_BIN, a later call runs it without cargo.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
+print_binary=false
+if [ "${1:-}" = --binary ]; then print_binary=true; shift; fi
 features="${1:-ndarray,wgpu,fault-injection}"
+
+# The path of tests/slurm.rs's binary, built if need be.
+test_binary() {
+  cargo test --release --workspace --features "$features" --test slurm --no-run \
+      --message-format=json \
+    | python3 -c 'import json, sys
+for line in sys.stdin:
+    m = json.loads(line)
+    if m.get("reason") == "compiler-artifact" and m["target"]["name"] == "slurm" \
+            and m.get("executable"):
+        print(m["executable"])'
+}
+if $print_binary; then test_binary; exit 0; fi
 
 skip() {
   local line="SKIPPED [slurm] the Slurm tests: $*"
@@ -103,4 +120,5 @@ done
 sinfo -h -o %t | grep -q idle || { tail -20 "$dir"/log/*; skip "the test cluster's node did not come up"; }
 echo "slurm-test.sh: a one-node cluster ($node, $cpus CPUs) is up; SLURM_CONF=$SLURM_CONF"
 
-cargo test --release --workspace --features "$features" --test slurm -- --ignored --test-threads 1 --nocapture
+bin="${SLURM_TEST_BIN:-$(test_binary)}"
+"$bin" --ignored --test-threads 1 --nocapture

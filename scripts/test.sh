@@ -34,7 +34,9 @@ list_skips() {
   echo "scripts/test.sh: $n skipped test part(s)"
   sed 's/^/  /' "$CRITIC_SKIP_LOG"
 }
-trap 'status=$?; list_skips; rm -f "$CRITIC_SKIP_LOG"; exit $status' EXIT
+slurm_pid=""
+trap 'status=$?; [ -z "$slurm_pid" ] || kill "$slurm_pid" 2>/dev/null; list_skips
+      rm -f "$CRITIC_SKIP_LOG"; exit $status' EXIT
 # Fails the run, as root, when a provided component was skipped.
 check_skips() {
   [ "$(id -u)" = 0 ] || return 0
@@ -74,7 +76,27 @@ fi
 
 # fault-injection: the crash-safety tests kill runs at exact points (src/fault.rs).
 features="ndarray,wgpu,fault-injection"
-cargo test --release --workspace --features "$features" --no-fail-fast
+cargo test --release --workspace --features "$features" --no-run
+# `critic sweep --launcher slurm` against a real one-node Slurm (SKIPPED without root/apt-get),
+# beside the rest of the suite: its tests mostly wait for Slurm, and their runs are paced
+# (cli/tests/slurm.rs). The test binary is taken from the build above, so that the script's
+# cargo never waits for the test run's lock, and target/release/critic is not rebuilt until
+# the Slurm tests are over.
+slurm_log=$(mktemp /tmp/critic-slurm-test.XXXXXX)
+SLURM_TEST_BIN=$(bash scripts/slurm-test.sh --binary "$features")
+export SLURM_TEST_BIN
+bash scripts/slurm-test.sh "$features" >"$slurm_log" 2>&1 &
+slurm_pid=$!
+# Waits for the Slurm tests and prints what they printed; fails the run if they failed.
+slurm_done() {
+  local rc=0
+  wait "$slurm_pid" || rc=$?
+  slurm_pid=""
+  cat "$slurm_log"
+  rm -f "$slurm_log"
+  [ "$rc" = 0 ] || { echo "scripts/test.sh: the Slurm tests failed (exit $rc)" >&2; exit "$rc"; }
+}
+cargo test --release --workspace --features "$features" --no-fail-fast || { slurm_done; exit 1; }
 # The committed results regenerate from their committed runs, byte for byte (only plotting).
 bash scripts/check-results.sh
 # Without the default features too, so that the code without Python and without the other
@@ -96,10 +118,11 @@ RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p critic -p critic-envs
 RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p critic --features plots,gymnasium,mujoco
 # A crate of its own, outside the workspace, takes critic with its default features.
 bash scripts/dependent-test.sh
-# `critic sweep --launcher slurm` against a real one-node Slurm (SKIPPED without root/apt-get).
-bash scripts/slurm-test.sh "$features"
+slurm_done
 
-# Without Python support (this replaces target/release/critic; the next cargo test relinks it).
+# Without Python support (this replaces target/release/critic, kept aside and put back below).
+full_bin="$(mktemp -d /tmp/critic-full.XXXXXX)/critic"
+cp -p "${CARGO_TARGET_DIR:-target}/release/critic" "$full_bin"
 # The backends and one bench come along only so that every dependency is built with the same
 # features as by the test build above (a bench brings the dev-dependencies' features in, and
 # Cargo.toml names the crates whose features numpy turns on): then these builds recompile
@@ -122,9 +145,9 @@ msg=$("$bin" --env Hopper --total-steps 2048 --out "$out/h" 2>&1) || { echo "$ms
 grep -q "env Hopper-v5: Gymnasium adapter" <<<"$msg" || { echo "unexpected: $msg" >&2; exit 1; }
 rm -rf "$out"
 # Last, the full binary again (native MuJoCo and Gymnasium, as the test build made it), so that
-# target/release/critic is the one the README's commands use (critic and critic-cli alone are
-# rebuilt).
-cargo build --release "${same_deps[@]}"
+# target/release/critic is the one the README's commands use.
+mv "$full_bin" "$bin"
+rmdir "$(dirname "$full_bin")"
 out=$(mktemp -d)
 msg=$("$bin" --env Hopper --total-steps 2048 --out "$out/h" 2>&1) || { echo "$msg" >&2; exit 1; }
 grep -q "env Hopper-v5: native MuJoCo" <<<"$msg" || { echo "not the native build: $msg" >&2; exit 1; }

@@ -6,11 +6,13 @@
 //! `CRITIC_FAULT=NAME:N:ENOSPC` makes the `N`-th pass of a write point ([`io_point`]) fail as a
 //! full disk does instead, and `CRITIC_FAULT=NAME:N:FULL` makes that pass and every later pass
 //! of any write point fail so, as a disk that stays full does. Without the variable each point
-//! costs one read of a cached flag.
+//! costs one read of a cached flag. `CRITIC_PACE_MS=N` ([`PACE_ENV_VAR`]) slows a run down
+//! instead: it sleeps N ms after each iteration.
 //!
 //! Only builds with the cargo feature `fault-injection` (which `scripts/test.sh` turns on) have
-//! the points; in every other build [`point`] and [`io_point`] do nothing, so a program that
-//! embeds critic cannot be killed by a stray `CRITIC_FAULT` in its environment.
+//! the points; in every other build [`point`], [`io_point`] and [`pace`] do nothing, so a
+//! program that embeds critic cannot be killed or slowed by a stray `CRITIC_FAULT` or
+//! `CRITIC_PACE_MS` in its environment.
 
 #[cfg(feature = "fault-injection")]
 use std::sync::OnceLock;
@@ -19,6 +21,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 /// The environment variable that names the fault point.
 pub const FAULT_ENV_VAR: &str = "CRITIC_FAULT";
+
+/// The environment variable that paces a run: `CRITIC_PACE_MS=N` makes it sleep N ms after each
+/// logged iteration ([`pace`]), so that a test can stretch a run of a few seconds of work over
+/// the minutes a scheduler's signals need, leaving the cores free.
+pub const PACE_ENV_VAR: &str = "CRITIC_PACE_MS";
 
 #[cfg(feature = "fault-injection")]
 struct Target {
@@ -51,6 +58,25 @@ pub fn point(_name: &str) {}
 #[inline(always)]
 pub fn io_point(_name: &str) -> std::io::Result<()> {
     Ok(())
+}
+
+/// Sleeps for `CRITIC_PACE_MS` milliseconds where that is set; a no-op without the
+/// `fault-injection` feature.
+#[cfg(not(feature = "fault-injection"))]
+#[inline(always)]
+pub fn pace() {}
+
+/// Sleeps for `CRITIC_PACE_MS` milliseconds where that is set.
+#[cfg(feature = "fault-injection")]
+pub fn pace() {
+    static PACE: OnceLock<Option<std::time::Duration>> = OnceLock::new();
+    let pace = PACE.get_or_init(|| {
+        let ms = std::env::var(PACE_ENV_VAR).ok()?.parse().ok()?;
+        Some(std::time::Duration::from_millis(ms))
+    });
+    if let Some(pace) = pace {
+        std::thread::sleep(*pace);
+    }
 }
 
 /// Whether this pass of the point `name` is the one `CRITIC_FAULT` names; with whether it is

@@ -2,7 +2,8 @@
 //! Hopper) from their presets (`configs/`) and must reach a return threshold.
 //!
 //! A seed's path depends on the CPU's rounding (docs/checkpoints.md, "Across machines"), so a
-//! test never rests on one seed: each trains seeds 1 to 3 (1 to 5 for VPG-50 on Pendulum) and
+//! test never rests on one seed: each trains seeds 1 to 3 (1 to 5 for VPG-50 on Pendulum, which
+//! the suite runs only with `--ignored`) and
 //! asserts the **median** over them, with thresholds below the worst of 10 seeds measured on the
 //! reference machine (CONTRIBUTING.md has the distributions). To measure a setting again,
 //! `CRITIC_LEARNING_SEEDS=1-10 cargo test --release --test learning -- --nocapture` prints
@@ -68,7 +69,13 @@ fn ppo_balances_cartpole() {
 /// evaluation swings between checkpoints of the same seed (seed 7: -290 at 400k, -1001 at 600k),
 /// so the median is over five seeds and its evaluation threshold only tells a policy that learnt
 /// from one that never did.
+///
+/// Its 3M env steps take about 400 s of one core, as much as the rest of this file together, so
+/// the suite leaves it out: VPG-50's continuous-control learning is checked there on native
+/// Hopper (above) and, with networks of one's own, on Pendulum (tests/custom_parts.rs). Run it
+/// with `-- --ignored vpg_50_swings_up_pendulum`.
 #[test]
+#[ignore = "3M env steps (about 400 s): run with --ignored; CONTRIBUTING.md has why"]
 fn vpg_50_swings_up_pendulum() {
     train_preset(
         "vpg_50_swings_up_pendulum",

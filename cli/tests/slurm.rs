@@ -6,9 +6,6 @@
 //! `progress.csv` rows (timing columns aside) and checkpoint files must be equal, also for a
 //! task cancelled with SIGTERM and requeued, and for one stopped by its time limit.
 
-#[path = "../../tests/support/skip.rs"]
-mod skip;
-
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -26,10 +23,12 @@ fn cluster() {
 }
 
 fn critic(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_critic"))
-        .args(args)
-        .output()
-        .unwrap();
+    critic_with(Command::new(env!("CARGO_BIN_EXE_critic")).args(args))
+}
+
+/// Runs `command`: whether it succeeded, its stdout and its stderr.
+fn critic_with(command: &mut Command) -> (bool, String, String) {
+    let out = command.output().unwrap();
     (
         out.status.success(),
         String::from_utf8_lossy(&out.stdout).into(),
@@ -143,6 +142,22 @@ fn grid(out: &Path, algos: &str, seeds: &str, total: &str, extra: &[&str]) -> Ve
 
 fn run_sweep(args: &[String]) -> (bool, String, String) {
     critic(&args.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
+/// How long a paced run of 256 iterations lasts at the least: over the 60 s a time limit of two
+/// minutes leaves before its signal.
+const PACED_RUN: Duration = Duration::from_secs(90);
+
+/// [`run_sweep`] with each iteration of its runs followed by a pause (`CRITIC_PACE_MS`, a
+/// fault-injection build's), so that 256 iterations last [`PACED_RUN`]; Slurm passes the
+/// variable on to the tasks.
+fn run_paced_sweep(args: &[String]) -> (bool, String, String) {
+    let pace = PACED_RUN.as_millis() / 256;
+    critic_with(
+        Command::new(env!("CARGO_BIN_EXE_critic"))
+            .args(args)
+            .env(critic::fault::PACE_ENV_VAR, pace.to_string()),
+    )
 }
 
 #[test]
@@ -264,19 +279,17 @@ fn release(task: &str) {
 fn a_task_cancelled_with_sigterm_or_past_its_time_limit_is_requeued_and_ends_as_if_uninterrupted() {
     cluster();
     let tmp = tempfile::tempdir().unwrap();
-    // About a minute of training on the 2-core machine: longer than what the time limit below
-    // leaves before its signal.
-    let budget = "2000000";
+    // 256 iterations of 512 steps, a few seconds of training, which the runs through Slurm
+    // stretch to PACED_RUN (CRITIC_PACE_MS): longer than what the time limit below leaves before
+    // its signal, on any CPU, while the cores stay free for the rest of the suite.
+    let budget = "131072";
     let local = tmp.path().join("local");
-    let started = Instant::now();
     let (ok, _, err) = run_sweep(&grid(&local, "vpg:50", "1", budget, &[]));
     assert!(ok, "{err}");
-    let one_run = started.elapsed();
-    eprintln!("one run takes {one_run:?} here");
 
     // SIGTERM to every process of a running task: the run checkpoints, the task requeues itself.
     let cancelled = tmp.path().join("cancelled");
-    let (ok, out, err) = run_sweep(&grid(
+    let (ok, out, err) = run_paced_sweep(&grid(
         &cancelled,
         "vpg:50",
         "1",
@@ -314,16 +327,8 @@ fn a_task_cancelled_with_sigterm_or_past_its_time_limit_is_requeued_and_ends_as_
     // A time limit of two minutes and the signal 60 s before it (Slurm checks limits about
     // every 30 s and sends the signal up to 30 s early, so it comes 30 to 60 s after a start,
     // never while a task starts): a checkpoint, a requeue, and the run resumes to the same end.
-    if one_run < Duration::from_secs(65) {
-        skip::skipped(
-            "timing",
-            "the time-limit case of a_task_cancelled_with_sigterm_...",
-            &format!("one run takes {one_run:?}, not over the minute"),
-        );
-        return;
-    }
     let limited = tmp.path().join("limited");
-    let (ok, out, err) = run_sweep(&grid(
+    let (ok, out, err) = run_paced_sweep(&grid(
         &limited,
         "vpg:50",
         "1",

@@ -554,6 +554,7 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Session<P
             self.last_eval = stats.eval.clone();
         }
         crate::fault::point("iteration-logged");
+        crate::fault::pace();
         if crate::train::crossed(
             stats.env_steps,
             config.batch_size() as u64,

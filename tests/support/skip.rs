@@ -9,7 +9,7 @@ use std::io::Write;
 
 /// Prints `SKIPPED [component] what: reason` and appends the line to `$CRITIC_SKIP_LOG`, if
 /// set. `component` names what is missing, one word (`vulkan`, `opengl`, `slurm`,
-/// `tensorboard`, `tmpfs`), or `timing` for a case this machine is too fast to reach.
+/// `tensorboard`, `tmpfs`).
 pub fn skipped(component: &str, what: &str, reason: &str) {
     let line = format!("SKIPPED [{component}] {what}: {reason}").replace('\n', " ");
     println!("{line}");
