@@ -1,6 +1,8 @@
 //! Bring your own update rule: VPG whose policy step clips the advantages, written outside
 //! critic, trained through a run folder (its settings round-trip through `config.toml`, so the
-//! resume checks them), on any network.
+//! resume checks them), on any network. It reports a number of its own, the fraction of
+//! advantages it clipped: a `clipped_fraction` column in `progress.csv` and a TensorBoard
+//! scalar `rule/clipped_fraction`.
 //!
 //! `cargo run --release -p critic --example custom_update`
 
@@ -39,6 +41,14 @@ impl PolicyUpdate for ClippedVpg {
         _plan: &UpdatePlan,
     ) -> Result<ActorStats, NonFinite> {
         let m = self.max_advantage;
+        let clipped = batch
+            .advantages
+            .clone()
+            .abs()
+            .greater_elem(m)
+            .float()
+            .mean();
+        let clipped_fraction = clipped.into_scalar::<f32>() as f64;
         let advantages = batch.advantages.clone().clamp(-m, m);
         let dist = learner.actor.forward(batch.obs.clone());
         let entropy = dist.mean_entropy().into_scalar::<f32>() as f64;
@@ -52,6 +62,7 @@ impl PolicyUpdate for ClippedVpg {
             policy_loss,
             entropy,
             policy_grad_norm,
+            scalars: vec![("clipped_fraction".into(), clipped_fraction)],
             ..ActorStats::default()
         })
     }
@@ -67,6 +78,10 @@ impl PolicyUpdate for ClippedVpg {
             value_steps: self.value_steps,
         };
         vpg.update_critic(learner, batch, plan)
+    }
+
+    fn scalar_names(&self) -> Vec<String> {
+        vec!["clipped_fraction".into()]
     }
 }
 
@@ -97,7 +112,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or_default();
     println!("config.toml records the rule:\n[algo]{algo}");
     let summary = critic::resume_with(builder(config.total_steps), &out, &stop, |_, s| {
-        println!("iteration {}: return {:?}", s.iteration, s.episode_return);
+        println!(
+            "iteration {}: return {:?}, advantages clipped {:?}",
+            s.iteration, s.episode_return, s.update.scalars
+        );
     })?;
     println!(
         "trained {} env steps with `clipped-vpg`; recent return {:?}",

@@ -1,23 +1,30 @@
 #!/usr/bin/env bash
-# The rest of the paper at its budgets, as `critic sweep`s in two chains that run side by side
-# (one core each), then `collect-results.sh` into docs/results:
+# The rest of the paper at its budgets, as `critic sweep`s in three chains (one core each), then
+# `collect-results.sh` into docs/results:
 #
 #   A: Ant-v5 and Humanoid-v5 at 10M env steps: VPG-100 on Ant and VPG-50 on Humanoid (the
 #      paper's script runs no K = 100 on Humanoid), PPO with the presets, and PPO with the
 #      paper's settings for these two envs (minibatches of 512, 2 epochs);
 #   B: the value-steps sweep at the budgets (VPG-1, VPG-10 and VPG-50 on Hopper-v5 and
-#      Walker2d-v5 at 5M, HalfCheetah-v5 at 10M), then the ablations on Hopper-v5 at 1M
-#      (reward normalisation on and off for VPG-1, VPG-10 and VPG-100; PPO with minibatches of
-#      64, 256, 512 and 2048 at 10 epochs, and PPO with 1 epoch).
+#      Walker2d-v5 at 5M, HalfCheetah-v5 at 10M);
+#   C: the ablations on Hopper-v5 at 1M (reward normalisation on and off for VPG-1, VPG-10 and
+#      VPG-100; PPO with minibatches of 64, 256, 512 and 2048 at 10 epochs, and PPO with 1
+#      epoch), about 1.5 core-hours.
 #
 # VPG-100 and PPO at 5M and 10M on Hopper, Walker2d and HalfCheetah are scripts/paper-budgets.sh.
 #
-#   nice -n 19 bash scripts/paper-whole.sh            # both chains; many core-hours
-#   nice -n 19 bash scripts/paper-whole.sh A          # one chain
+#   nice -n 19 bash scripts/paper-whole.sh            # chains A and B side by side, then C
+#   nice -n 19 bash scripts/paper-whole.sh C          # one chain
 #   bash scripts/paper-whole.sh collect               # finished runs into docs/results
+#   bash scripts/paper-whole.sh save                  # unfinished runs into sweep-state/
+#   bash scripts/paper-whole.sh restore               # ... and back into OUT, elsewhere
 #
 # Stop it at any time (every run checkpoints) and run the same command again: finished runs are
-# skipped and the others resume bit for bit. OUT (default sweeps/) holds the sweep folders;
+# skipped and the others resume bit for bit. On a machine that does not keep OUT (a fresh one),
+# `save` packs what a resume needs of each unfinished run (config.toml, progress.csv, status,
+# the latest checkpoint, the events file) into sweep-state/paper-whole.tar.gz, a file to
+# commit, and `restore` unpacks it into OUT, where the same command then resumes the runs.
+# OUT (default sweeps/) holds the sweep folders;
 # CRITIC_BIN is the critic binary (keep a copy beside the sweeps, outside the work tree, so that
 # a rebuild does not change it under a running sweep); SEEDS (default 1-3).
 set -euo pipefail
@@ -41,6 +48,9 @@ chain_b() {
     "${common[@]}" --out "$OUT/value-steps-5m-hopper-walker"
   "$bin" sweep --envs HalfCheetah --algos vpg:1,vpg:10,vpg:50 --total-steps 10000000 \
     "${common[@]}" --out "$OUT/value-steps-10m-cheetah"
+}
+
+chain_c() {
   "$bin" sweep --envs Hopper --algos vpg:1,vpg:10,vpg:100 --set normalize_rewards=true,false \
     --total-steps 1000000 "${common[@]}" --out "$OUT/ablation-reward-norm-hopper-1m"
   "$bin" sweep --envs Hopper --algos ppo --set minibatch_size=64,256,512,2048 \
@@ -60,11 +70,52 @@ collect() {
   return 0
 }
 
+state=sweep-state/paper-whole.tar.gz
+
+# The unfinished runs of OUT's sweeps, with what a resume needs: the sweep's own files, and
+# of each run its config, progress, status, events and newest checkpoint (older ones stay).
+save() {
+  local list
+  list=$(mktemp)
+  (
+    cd "$OUT"
+    for sweep in paper-10m-* ppo-mb512-* value-steps-* ablation-*; do
+      [ -d "$sweep/runs" ] || continue
+      find "$sweep" -maxdepth 1 -type f -print
+      for run in "$sweep"/runs/*/; do
+        run=${run%/}
+        grep -q '"finished"' "$run/status.json" 2>/dev/null && continue
+        find "$run" -maxdepth 1 -type f ! -name '*.lock' -print
+        latest=$(cat "$run/checkpoints/latest" 2>/dev/null || true)
+        [ -n "$latest" ] && [ -d "$run/checkpoints/$latest" ] && {
+          echo "$run/checkpoints/latest"
+          find "$run/checkpoints/$latest" -type f -print
+        }
+      done
+    done
+  ) > "$list"
+  mkdir -p sweep-state
+  tar -C "$OUT" -czf "$state.tmp" -T "$list"
+  mv "$state.tmp" "$state"
+  rm -f "$list"
+  echo "paper-whole.sh: $(tar -tzf "$state" | grep -c '/status.json$') unfinished run(s) in $state ($(du -h "$state" | cut -f1))"
+}
+
+restore() {
+  [ -f "$state" ] || { echo "paper-whole.sh: no $state to restore" >&2; exit 2; }
+  mkdir -p "$OUT"
+  tar -C "$OUT" -xzf "$state" --skip-old-files
+  echo "paper-whole.sh: restored $state into $OUT"
+}
+
 case "${1:-both}" in
   A) chain_a ;;
   B) chain_b ;;
+  C) chain_c ;;
   both) trap 'kill -INT $(jobs -p) 2>/dev/null; wait' INT TERM
-        chain_a & chain_b & wait ;;
+        chain_a & { chain_b; chain_c; } & wait ;;
   collect) collect ;;
-  *) echo "usage: bash scripts/paper-whole.sh [A|B|both|collect]" >&2; exit 2 ;;
+  save) save ;;
+  restore) restore ;;
+  *) echo "usage: bash scripts/paper-whole.sh [A|B|C|both|collect|save|restore]" >&2; exit 2 ;;
 esac

@@ -9,12 +9,17 @@
 //! | `flex` (or `cpu`) | Burn's pure-Rust CPU backend (SIMD, rayon) | always on |
 //! | `ndarray` | burn-ndarray (CPU; deprecated upstream in favour of flex) | `ndarray` |
 //! | `wgpu`, `wgpu:cpu`, `wgpu:N` | wgpu: the best adapter, a CPU adapter (Mesa's llvmpipe), or discrete GPU `N` | `wgpu` |
+//! | `vulkan`, `vulkan:cpu`, `vulkan:N` | wgpu pinned to Vulkan (`Device::vulkan`), the same adapters | `vulkan` |
 //! | `cuda`, `cuda:N` | CUDA device 0 or `N` | `cuda` |
+//! | `given` | a device a program handed to [`crate::TrainerBuilder::device`] that has none of these names (Metal, ROCm, CubeCL's CPU runtime, ...) | - |
 //!
 //! Every build accepts every name; a backend that was not compiled in is refused at start-up
 //! with the feature to rebuild with, and one that has no device at run time (no Vulkan adapter,
 //! no NVIDIA driver) is refused at start-up too ([`DeviceSpec::open`]), never at the first tensor
 //! operation. Burn's `fusion` and `autotune` stay off: runs must repeat bit for bit.
+//!
+//! A Burn program that holds a [`Device`] of its own hands it to
+//! [`crate::TrainerBuilder::device`]; [`DeviceSpec::of`] is the name its config records.
 
 use std::fmt;
 
@@ -32,8 +37,13 @@ pub enum DeviceSpec {
     NdArray,
     /// wgpu on the given adapter.
     Wgpu(WgpuAdapter),
+    /// wgpu pinned to Vulkan, on the given adapter.
+    Vulkan(WgpuAdapter),
     /// CUDA device `index`.
     Cuda(usize),
+    /// A device given to [`crate::TrainerBuilder::device`] that has no other name here: only
+    /// a program that gives it again can resume such a run.
+    Given,
 }
 
 /// Which wgpu adapter to use.
@@ -101,8 +111,12 @@ impl fmt::Display for DeviceSpec {
             DeviceSpec::Wgpu(WgpuAdapter::Default) => write!(f, "wgpu"),
             DeviceSpec::Wgpu(WgpuAdapter::Cpu) => write!(f, "wgpu:cpu"),
             DeviceSpec::Wgpu(WgpuAdapter::Discrete(n)) => write!(f, "wgpu:{n}"),
+            DeviceSpec::Vulkan(WgpuAdapter::Default) => write!(f, "vulkan"),
+            DeviceSpec::Vulkan(WgpuAdapter::Cpu) => write!(f, "vulkan:cpu"),
+            DeviceSpec::Vulkan(WgpuAdapter::Discrete(n)) => write!(f, "vulkan:{n}"),
             DeviceSpec::Cuda(0) => write!(f, "cuda"),
             DeviceSpec::Cuda(n) => write!(f, "cuda:{n}"),
+            DeviceSpec::Given => write!(f, "given"),
         }
     }
 }
@@ -143,16 +157,34 @@ pub enum DeviceError {
         /// What to install or choose instead.
         fix: &'static str,
     },
+    /// The run computed on a device its program gave ([`DeviceSpec::Given`]), which has no
+    /// name to open it by.
+    #[error(
+        "device `given`: this run computed on a device its program handed to \
+         TrainerBuilder::device, which has no name critic can open; resume it from a program \
+         that gives its device again, or choose one (`--device flex`, or `device = \"flex\"`)"
+    )]
+    Given,
 }
 
 impl DeviceSpec {
     /// Names accepted on the command line and in config files (`N` is a device index).
-    pub const NAMES: [&'static str; 7] = [
-        "flex", "cpu", "ndarray", "wgpu", "wgpu:cpu", "wgpu:N", "cuda[:N]",
+    pub const NAMES: [&'static str; 10] = [
+        "flex",
+        "cpu",
+        "ndarray",
+        "wgpu",
+        "wgpu:cpu",
+        "wgpu:N",
+        "vulkan",
+        "vulkan:cpu",
+        "vulkan:N",
+        "cuda[:N]",
     ];
 
-    /// Parses a backend name: `flex`, `cpu`, `ndarray`, `wgpu`, `wgpu:cpu`, `wgpu:N`, `cuda`,
-    /// `cuda:N`.
+    /// Parses a backend name: `flex`, `cpu`, `ndarray`, `wgpu`, `wgpu:cpu`, `wgpu:N`,
+    /// `vulkan`, `vulkan:cpu`, `vulkan:N`, `cuda`, `cuda:N`, or `given` (a run whose program
+    /// gave its device).
     pub fn parse(name: &str) -> Result<Self, String> {
         let index = |s: &str| s.parse::<usize>().ok();
         Ok(match name.split_once(':') {
@@ -160,12 +192,18 @@ impl DeviceSpec {
                 "flex" | "cpu" => DeviceSpec::Flex,
                 "ndarray" => DeviceSpec::NdArray,
                 "wgpu" => DeviceSpec::Wgpu(WgpuAdapter::Default),
+                "vulkan" => DeviceSpec::Vulkan(WgpuAdapter::Default),
                 "cuda" => DeviceSpec::Cuda(0),
+                "given" => DeviceSpec::Given,
                 _ => return Err(unknown(name)),
             },
             Some(("wgpu", "cpu")) => DeviceSpec::Wgpu(WgpuAdapter::Cpu),
             Some(("wgpu", n)) if index(n).is_some() => {
                 DeviceSpec::Wgpu(WgpuAdapter::Discrete(index(n).unwrap_or(0)))
+            }
+            Some(("vulkan", "cpu")) => DeviceSpec::Vulkan(WgpuAdapter::Cpu),
+            Some(("vulkan", n)) if index(n).is_some() => {
+                DeviceSpec::Vulkan(WgpuAdapter::Discrete(index(n).unwrap_or(0)))
             }
             Some(("cuda", n)) if index(n).is_some() => DeviceSpec::Cuda(index(n).unwrap_or(0)),
             _ => return Err(unknown(name)),
@@ -175,9 +213,10 @@ impl DeviceSpec {
     /// The cargo feature that compiles this backend in (`None` for flex, always there).
     pub fn feature(&self) -> Option<&'static str> {
         match self {
-            DeviceSpec::Flex => None,
+            DeviceSpec::Flex | DeviceSpec::Given => None,
             DeviceSpec::NdArray => Some("ndarray"),
             DeviceSpec::Wgpu(_) => Some("wgpu"),
+            DeviceSpec::Vulkan(_) => Some("vulkan"),
             DeviceSpec::Cuda(_) => Some("cuda"),
         }
     }
@@ -185,9 +224,10 @@ impl DeviceSpec {
     /// Whether this build has the backend.
     pub fn is_compiled(&self) -> bool {
         match self {
-            DeviceSpec::Flex => true,
+            DeviceSpec::Flex | DeviceSpec::Given => true,
             DeviceSpec::NdArray => cfg!(feature = "ndarray"),
             DeviceSpec::Wgpu(_) => cfg!(feature = "wgpu"),
+            DeviceSpec::Vulkan(_) => cfg!(feature = "vulkan"),
             DeviceSpec::Cuda(_) => cfg!(feature = "cuda"),
         }
     }
@@ -208,19 +248,15 @@ impl DeviceSpec {
     pub fn device(&self) -> Result<Device, DeviceError> {
         self.check_compiled()?;
         Ok(match *self {
+            DeviceSpec::Given => return Err(DeviceError::Given),
             DeviceSpec::Flex => Device::flex(),
             #[cfg(feature = "ndarray")]
             #[allow(deprecated)]
             DeviceSpec::NdArray => Device::ndarray(),
             #[cfg(feature = "wgpu")]
-            DeviceSpec::Wgpu(adapter) => {
-                use burn::tensor::DeviceKind;
-                Device::wgpu(match adapter {
-                    WgpuAdapter::Default => DeviceKind::DefaultDevice,
-                    WgpuAdapter::Cpu => DeviceKind::Cpu,
-                    WgpuAdapter::Discrete(n) => DeviceKind::DiscreteGpu(n),
-                })
-            }
+            DeviceSpec::Wgpu(adapter) => Device::wgpu(adapter.kind()),
+            #[cfg(feature = "vulkan")]
+            DeviceSpec::Vulkan(adapter) => Device::vulkan(adapter.kind()),
             #[cfg(feature = "cuda")]
             DeviceSpec::Cuda(n) => Device::cuda(n),
             #[allow(unreachable_patterns)]
@@ -252,9 +288,38 @@ impl DeviceSpec {
         }
     }
 
+    /// The name of `device`, a device a program made itself: what a config records of it.
+    /// [`DeviceSpec::Given`] where it has none of the names here (Metal, ROCm, CubeCL's CPU
+    /// runtime, a wgpu device of the program's own setup). Autodiff makes no difference.
+    pub fn of(device: &Device) -> DeviceSpec {
+        let device = device.clone().without_autodiff();
+        let mut named: Vec<DeviceSpec> = vec![DeviceSpec::Flex];
+        let adapters = || {
+            [WgpuAdapter::Default, WgpuAdapter::Cpu]
+                .into_iter()
+                .chain((0..MAX_INDEX).map(WgpuAdapter::Discrete))
+        };
+        if cfg!(feature = "ndarray") {
+            named.push(DeviceSpec::NdArray);
+        }
+        if cfg!(feature = "wgpu") {
+            named.extend(adapters().map(DeviceSpec::Wgpu));
+        }
+        if cfg!(feature = "vulkan") {
+            named.extend(adapters().map(DeviceSpec::Vulkan));
+        }
+        if cfg!(feature = "cuda") {
+            named.extend((0..MAX_INDEX).map(DeviceSpec::Cuda));
+        }
+        named
+            .into_iter()
+            .find(|spec| spec.device().is_ok_and(|d| d == device))
+            .unwrap_or(DeviceSpec::Given)
+    }
+
     fn unavailable(&self, reason: String) -> DeviceError {
         let fix = match self {
-            DeviceSpec::Wgpu(_) => {
+            DeviceSpec::Wgpu(_) | DeviceSpec::Vulkan(_) => {
                 "install a GPU driver with Vulkan support, or Mesa's software Vulkan driver for \
                  the CPU (`apt-get install mesa-vulkan-drivers`, device \"llvmpipe\", then \
                  `--device wgpu:cpu`)"
@@ -306,10 +371,26 @@ fn wgpu_adapter_reason(raw: &str) -> Option<String> {
     })
 }
 
+/// Device indices [`DeviceSpec::of`] looks among.
+const MAX_INDEX: usize = 16;
+
+impl WgpuAdapter {
+    /// Burn's name of this adapter.
+    #[cfg(feature = "wgpu")]
+    fn kind(self) -> burn::tensor::DeviceKind {
+        use burn::tensor::DeviceKind;
+        match self {
+            WgpuAdapter::Default => DeviceKind::DefaultDevice,
+            WgpuAdapter::Cpu => DeviceKind::Cpu,
+            WgpuAdapter::Discrete(n) => DeviceKind::DiscreteGpu(n),
+        }
+    }
+}
+
 fn unknown(name: &str) -> String {
     format!(
         "unknown device `{name}`; known devices: flex (or cpu), ndarray, wgpu, wgpu:cpu, wgpu:N, \
-         cuda, cuda:N"
+         vulkan, vulkan:cpu, vulkan:N, cuda, cuda:N"
     )
 }
 
@@ -320,12 +401,22 @@ mod tests {
     #[test]
     fn names_parse_and_print_back() {
         for name in [
-            "flex", "ndarray", "wgpu", "wgpu:cpu", "wgpu:2", "cuda", "cuda:3",
+            "flex",
+            "ndarray",
+            "wgpu",
+            "wgpu:cpu",
+            "wgpu:2",
+            "vulkan",
+            "vulkan:cpu",
+            "vulkan:1",
+            "cuda",
+            "cuda:3",
+            "given",
         ] {
             assert_eq!(DeviceSpec::parse(name).unwrap().to_string(), name);
         }
         assert_eq!(DeviceSpec::parse("cpu").unwrap(), DeviceSpec::Flex);
-        for bad in ["tpu", "wgpu:x", "cuda:", "flex:1", ""] {
+        for bad in ["tpu", "wgpu:x", "vulkan:", "cuda:", "flex:1", ""] {
             let err = DeviceSpec::parse(bad).unwrap_err();
             assert!(err.contains("known devices"), "{err}");
         }
@@ -346,6 +437,7 @@ mod tests {
         for b in [
             DeviceSpec::NdArray,
             DeviceSpec::Wgpu(WgpuAdapter::Cpu),
+            DeviceSpec::Vulkan(WgpuAdapter::Cpu),
             DeviceSpec::Cuda(0),
         ] {
             if !b.is_compiled() {
@@ -359,5 +451,23 @@ mod tests {
             }
         }
         assert!(DeviceSpec::Flex.open().is_ok());
+    }
+
+    #[test]
+    fn a_device_a_program_made_is_named_by_what_opens_it_again() {
+        assert_eq!(DeviceSpec::of(&Device::flex()), DeviceSpec::Flex);
+        assert_eq!(DeviceSpec::of(&Device::flex().autodiff()), DeviceSpec::Flex);
+        #[cfg(feature = "wgpu")]
+        for spec in [
+            DeviceSpec::Wgpu(WgpuAdapter::Cpu),
+            DeviceSpec::Wgpu(WgpuAdapter::Discrete(3)),
+        ] {
+            assert_eq!(DeviceSpec::of(&spec.device().unwrap()), spec);
+        }
+        assert_eq!(
+            DeviceSpec::Given.device().unwrap_err(),
+            DeviceError::Given,
+            "a given device has no name to open"
+        );
     }
 }

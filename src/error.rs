@@ -66,6 +66,10 @@ pub enum TrainError {
     /// The envs are not ones critic can train (an observation space that is not a Box).
     #[error("{0}")]
     Unsupported(String),
+    /// A trainer's halves were called out of order: [`crate::Trainer::collect`] twice without
+    /// an update, an update without its rollout, a checkpoint between the two halves.
+    #[error("{0}")]
+    CallOrder(String),
     /// A run folder cannot be used for what was asked (see [`RunFolderProblem`]).
     #[error("{message}")]
     RunFolder {

@@ -79,4 +79,4 @@ pub use error::{RunFolderProblem, TrainError};
 pub use nn::{NetworkShape, PolicyNetwork, ValueNetwork};
 pub use policy::{ActMode, Policy};
 pub use run::{RunSummary, resume, resume_with, run, run_with};
-pub use train::{IterationStats, RestoreReport, Trainer, TrainerBuilder};
+pub use train::{IterationStats, RestoreReport, Rollout, Trainer, TrainerBuilder};

@@ -41,7 +41,7 @@ impl Policy {
     /// checkpoint folder `dir`), onto `device` (a plain device), with critic's own networks
     /// as the run's `config.toml` describes them.
     pub fn load(dir: &Path, device: &Device) -> Result<Self, TrainError> {
-        Self::load_networks(dir, device, |config, shape| {
+        Self::load_networks(dir, device, true, |config, shape| {
             // Weights are overwritten by the file; the init only builds the architecture.
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
             let actor = (config.actor).init(shape.obs_dim, &shape.action_space, &mut rng, device);
@@ -61,21 +61,32 @@ impl<P: PolicyNetwork, V: ValueNetwork> Policy<P, V> {
         device: &Device,
         make: impl FnOnce(&NetworkShape) -> (P, V),
     ) -> Result<Self, TrainError> {
-        Self::load_networks(dir, device, |_, shape| make(shape))
+        Self::load_networks(dir, device, false, |_, shape| make(shape))
     }
 
+    /// The policy of `dir` with the networks `make` builds; `builtin`: they are critic's MLPs
+    /// of the config's `[actor]` and `[critic]`.
     fn load_networks(
         dir: &Path,
         device: &Device,
+        builtin: bool,
         make: impl FnOnce(&TrainConfig, &NetworkShape) -> (P, V),
     ) -> Result<Self, TrainError> {
         let dir = &checkpoint::resolve(dir)?;
         crate::run::checksums::verify(dir)?;
         let config = TrainConfig::load_complete(&dir.join(CONFIG_FILE))?;
+        if let (true, crate::config::Networks::Custom(name)) = (builtin, &config.networks) {
+            return Err(TrainError::Mismatch(format!(
+                "{} was trained with networks of a program's own (`{name}`), not critic's MLPs; \
+                 load it with Policy::load_with and the same networks",
+                dir.display()
+            )));
+        }
         let spaces = checkpoint::load_spaces(dir)?;
         let obs_dim = spaces.observation.flat_dim();
         let shape = NetworkShape {
             obs_dim,
+            observation_space: spaces.observation.clone(),
             action_space: spaces.action.clone(),
             device: device.clone(),
         };

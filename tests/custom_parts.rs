@@ -89,8 +89,30 @@ fn networks_of_ones_own_restore_bit_for_bit_and_load_as_a_policy() {
     let obs = [0.5, 0.5, 0.1];
     let value = policy.value(&obs).unwrap();
     assert!(value.is_finite(), "{value}");
-    // The built-in networks do not fit these weights.
-    assert!(Policy::load(&dir.path().join("ckpt"), &device).is_err());
+    // The config names the networks, and records no MLP widths they do not have.
+    let saved = std::fs::read_to_string(dir.path().join("ckpt/config.toml")).unwrap();
+    assert!(
+        saved.contains("[networks]\ncustom = \"MyActor+MyCritic\"\n")
+            && !saved.contains("[actor]")
+            && !saved.contains("[critic]"),
+        "{saved}"
+    );
+    // critic's own networks are not these: loading them, or training them, is refused.
+    let err = Policy::load(&dir.path().join("ckpt"), &device)
+        .err()
+        .unwrap();
+    assert!(err.to_string().contains("Policy::load_with"), "{err}");
+    let saved = TrainConfig::load_complete(&dir.path().join("ckpt/config.toml")).unwrap();
+    let err = Trainer::new(saved).err().unwrap().to_string();
+    assert!(
+        err.contains("give them to TrainerBuilder::networks"),
+        "{err}"
+    );
+    // A resume with networks of another name is refused, naming the key.
+    let named = Trainer::builder(config.clone()).networks_named("other", my_networks);
+    let other = named.build().unwrap();
+    let err = critic::config::first_difference(trainer.config(), other.config(), &[]);
+    assert_eq!(err.as_deref(), Some("networks.custom"));
 }
 
 #[test]
@@ -118,6 +140,22 @@ fn a_rule_of_ones_own_is_recorded_and_a_resume_must_give_the_same() {
         saved.contains("name = \"clipped-vpg\"") && saved.contains("max_advantage = 2.0"),
         "{saved}"
     );
+    // The rule's own number: a column of progress.csv, measured in every row, and a
+    // TensorBoard scalar.
+    let csv = critic::run::progress::read_column(&out.join("progress.csv"), "clipped_fraction");
+    let clipped: Vec<f64> = csv.unwrap().iter().map(|p| p.1).collect();
+    assert!(
+        clipped.len() == 2 && clipped.iter().all(|f| (0.0..=1.0).contains(f)),
+        "{clipped:?}"
+    );
+    let events = critic::run::tensorboard::find_event_file(&out).expect("an event file");
+    let events = critic::run::tensorboard::read_events(&events).unwrap();
+    let tagged = events
+        .iter()
+        .flat_map(|e| &e.scalars)
+        .filter(|(tag, _)| tag == "rule/clipped_fraction")
+        .count();
+    assert_eq!(tagged, 2);
     // The rule's policy steps per iteration, which config.toml cannot say, for `critic plot`.
     let status = critic::run::read_status(&out).unwrap();
     assert_eq!(status.policy_steps_per_iteration, Some(1));
@@ -132,6 +170,12 @@ fn a_rule_of_ones_own_is_recorded_and_a_resume_must_give_the_same() {
     }
     let done = critic::resume_with(builder(2 * steps, rule(2.0)), &out, &stop, |_, _| {}).unwrap();
     assert_eq!(done.env_steps, 2 * steps);
+    let csv = critic::run::progress::read_column(&out.join("progress.csv"), "clipped_fraction");
+    assert_eq!(
+        csv.unwrap().len(),
+        4,
+        "the resumed rows have the rule's column too"
+    );
     // Without the rule, the config names an algo critic does not have.
     let loaded = TrainConfig::load_complete(&out.join("config.toml")).unwrap();
     let err = Trainer::new(loaded).err().unwrap().to_string();
@@ -178,6 +222,10 @@ impl critic::PolicyUpdate for ThreeStepClip {
     fn policy_steps(&self, _batch_size: usize) -> u64 {
         3
     }
+
+    fn scalar_names(&self) -> Vec<String> {
+        self.0.scalar_names()
+    }
 }
 
 #[test]
@@ -201,4 +249,69 @@ fn a_rules_own_policy_step_count_is_recorded_and_plotted() {
         .map(|p| p.0)
         .collect();
     assert_eq!(x, [3.0, 6.0]);
+}
+
+#[test]
+fn an_optimizer_and_schedule_of_ones_own_are_recorded_and_a_resume_must_give_the_same() {
+    use critic::burn::optim::{AdamConfig, AdamWConfig};
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let mut config = TrainConfig::preset("vpg", "CartPole-v1").unwrap();
+    config.total_steps = 2 * config.batch_size() as u64;
+    config.algo = critic::Algo::Vpg(critic::Vpg { value_steps: 5 });
+    let builder = |steps, weight_decay: f32| {
+        let config = TrainConfig {
+            total_steps: steps,
+            ..config.clone()
+        };
+        Trainer::builder(config)
+            .optimizers(
+                AdamConfig::new().with_beta_2(0.99).with_epsilon(1e-7),
+                AdamWConfig::new()
+                    .with_weight_decay(weight_decay)
+                    .with_epsilon(1e-7),
+            )
+            .lr_schedule("halving", |i, _| 0.5f64.powi(i as i32 - 1))
+    };
+    let stop = AtomicBool::new(false);
+    let steps = config.total_steps;
+    let mut rates = Vec::new();
+    critic::run_with(builder(steps, 0.01), &out, &stop, |t, _| {
+        rates.push(t.agent().policy_lr)
+    })
+    .unwrap();
+    let lr = config.policy_lr;
+    assert_eq!(rates, [lr, lr / 2.0], "the schedule's factor of iterations 1 and 2");
+    let saved = TrainConfig::load(&out.join("config.toml")).unwrap();
+    assert_eq!(saved.adam_epsilon, 1e-7f32 as f64);
+    assert_eq!(saved.policy_optimizer.beta_2, 0.99f32 as f64);
+    assert_eq!(
+        saved.value_optimizer.name,
+        critic::config::OptimizerName::AdamW
+    );
+    assert_eq!(
+        saved.lr_schedule,
+        critic::config::LrSchedule::Custom("halving".into())
+    );
+    match critic::resume_with(builder(2 * steps, 0.02), &out, &stop, |_, _| {}) {
+        Err(critic::TrainError::ConfigChanged { key, message, .. }) => {
+            assert_eq!(key, "value_optimizer.weight_decay", "{message}")
+        }
+        other => panic!("expected ConfigChanged, got {:?}", other.map(|s| s.env_steps)),
+    }
+    let done = critic::resume_with(builder(2 * steps, 0.01), &out, &stop, |_, _| {}).unwrap();
+    assert_eq!(done.env_steps, 2 * steps);
+    // Without its function the schedule cannot be followed; Burn's AMSGrad is refused.
+    let err = Trainer::new(saved).err().unwrap().to_string();
+    assert!(err.contains("TrainerBuilder::lr_schedule"), "{err}");
+    let amsgrad = Trainer::builder(config.clone())
+        .optimizers(AdamConfig::new().with_amsgrad(true), AdamConfig::new())
+        .build();
+    let err = amsgrad.err().unwrap().to_string();
+    assert!(err.contains("amsgrad is not supported"), "{err}");
+    let two = Trainer::builder(config.clone())
+        .optimizers(AdamConfig::new(), AdamConfig::new().with_epsilon(1e-3))
+        .build();
+    let err = two.err().unwrap().to_string();
+    assert!(err.contains("give both the same"), "{err}");
 }

@@ -1,7 +1,9 @@
 //! The speed settings change nothing but the speed: with the envs stepped on 1, 2 or 3 threads
 //! (`env_threads`) and the critic's steps run alongside the next rollout or after the policy's
-//! (`overlap`), one seed gives the same `progress.csv` rows (timing columns aside) and the same
-//! checkpoint files. A stop with a rollout collected ahead, an env that cannot save its state
+//! (`overlap`), and the built-in networks' gradients from critic's fused kernels or from Burn's
+//! autodiff (`fused_kernels`), one seed gives the same `progress.csv` rows (timing columns
+//! aside) and the same checkpoint files. A loop of `collect` and `update` computes what
+//! `iteration` does. A stop with a rollout collected ahead, an env that cannot save its state
 //! and an env failing during a rollout collected ahead behave as without overlap.
 
 use std::path::Path;
@@ -44,7 +46,8 @@ fn checkpoint_files(run: &Path) -> Vec<(String, Vec<u8>)> {
             if name == critic::run::checkpoint::CONFIG_FILE {
                 let mut c = TrainConfig::load(&e.path()).unwrap();
                 let d = TrainConfig::default();
-                (c.env_threads, c.overlap) = (d.env_threads, d.overlap);
+                (c.env_threads, c.overlap, c.fused_kernels) =
+                    (d.env_threads, d.overlap, d.fused_kernels);
                 bytes = c.to_toml().into_bytes();
             }
             (name, bytes)
@@ -57,7 +60,7 @@ fn checkpoint_files(run: &Path) -> Vec<(String, Vec<u8>)> {
 }
 
 #[test]
-fn runs_are_the_same_for_any_env_threads_with_or_without_overlap() {
+fn runs_are_the_same_for_any_env_threads_with_or_without_overlap_or_fused_kernels() {
     let dir = tempfile::tempdir().unwrap();
     for (algo, env) in [
         ("vpg", "Pendulum-v1"),
@@ -66,15 +69,23 @@ fn runs_are_the_same_for_any_env_threads_with_or_without_overlap() {
         ("ppo", "Pendulum-v1"),
     ] {
         let mut runs = Vec::new();
-        for (env_threads, overlap) in [(1, false), (2, false), (1, true), (2, true), (3, true)] {
+        for (env_threads, overlap, fused) in [
+            (1, false, true),
+            (2, false, true),
+            (1, true, true),
+            (2, true, true),
+            (3, true, true),
+            (1, false, false),
+            (2, true, false),
+        ] {
             let mut c = config(algo, env);
-            (c.env_threads, c.overlap) = (env_threads, overlap);
+            (c.env_threads, c.overlap, c.fused_kernels) = (env_threads, overlap, fused);
             let out = dir
                 .path()
-                .join(format!("{algo}-{env}-{env_threads}-{overlap}"));
+                .join(format!("{algo}-{env}-{env_threads}-{overlap}-{fused}"));
             critic::run(&c, &out, &AtomicBool::new(false), |_, _| {}).unwrap();
             let rows = critic::run::progress::comparable_rows(&out.join("progress.csv")).unwrap();
-            runs.push(((env_threads, overlap), rows, checkpoint_files(&out)));
+            runs.push(((env_threads, overlap, fused), rows, checkpoint_files(&out)));
         }
         let (_, rows, files) = &runs[0];
         assert_eq!(rows.len(), 7, "{algo} {env}: a header and 6 rows");
@@ -409,5 +420,53 @@ fn ppo_with_one_epoch_and_full_batch_minibatches_trains() {
             runs.push(stats);
         }
         assert_eq!(runs[0], runs[1], "{env} {minibatch}");
+    }
+}
+
+#[test]
+fn a_loop_of_collect_and_update_computes_what_iteration_computes() {
+    let dir = tempfile::tempdir().unwrap();
+    for overlap in [false, true] {
+        let mut c = config("ppo", "Pendulum-v1");
+        c.overlap = overlap;
+        let mut whole = trainer(&c, native(&c));
+        let mut halves = trainer(&c, native(&c));
+        for i in 0..4 {
+            let s = whole.iteration().unwrap();
+            let rollout = halves.collect().unwrap();
+            assert_eq!(rollout.mean_return(), s.episode_return);
+            assert_eq!(rollout.episodes().len(), s.episodes);
+            if i == 0 {
+                let again = halves.collect().err().expect("a second collect is refused");
+                assert!(
+                    matches!(again, critic::TrainError::CallOrder(_))
+                        && again.to_string().contains("call update(&rollout) first"),
+                    "{again}"
+                );
+                let save = halves.save_checkpoint(&dir.path().join("between"));
+                assert!(matches!(save, Err(critic::TrainError::CallOrder(_))));
+            }
+            assert_eq!(halves.update(&rollout).unwrap(), s.update);
+            assert_eq!(halves.env_steps(), s.env_steps);
+            if i == 0 {
+                let stale = halves
+                    .update(&rollout)
+                    .err()
+                    .expect("a rollout trains once");
+                assert!(stale.to_string().contains("trained on already"), "{stale}");
+            }
+        }
+        let (a, b) = (dir.path().join("whole"), dir.path().join("halves"));
+        whole.save_checkpoint(&a).unwrap();
+        halves.save_checkpoint(&b).unwrap();
+        for file in ["actor.bpk", "critic.bpk", "trainer.json", "envs.json"] {
+            assert_eq!(
+                std::fs::read(a.join(file)).unwrap(),
+                std::fs::read(b.join(file)).unwrap(),
+                "{file} (overlap {overlap})"
+            );
+        }
+        std::fs::remove_dir_all(&a).unwrap();
+        std::fs::remove_dir_all(&b).unwrap();
     }
 }

@@ -190,3 +190,70 @@ mod wgpu {
         );
     }
 }
+
+/// Trains 3 short VPG iterations of CartPole on `device`, handed to the builder; returns the
+/// iterations' stats without their timings, and what the config recorded.
+fn on_given_device(
+    device: critic::burn::tensor::Device,
+    spec: DeviceSpec,
+) -> (Vec<String>, DeviceSpec) {
+    let mut c = TrainConfig::preset("vpg", "CartPole-v1").unwrap();
+    c.algo = critic::Algo::Vpg(critic::Vpg { value_steps: 5 });
+    c.num_envs = 4;
+    c.num_steps = 32;
+    c.total_steps = 3 * c.batch_size() as u64;
+    c.eval_every = 0;
+    let mut by_name = c.clone();
+    by_name.device = spec;
+    let mut given = critic::Trainer::builder(c)
+        .device(device.clone())
+        .build()
+        .unwrap();
+    assert!(*given.device() == device);
+    let recorded = given.config().device;
+    let mut named = critic::Trainer::new(by_name).unwrap();
+    let mut rows = Vec::new();
+    for _ in 0..3 {
+        let (a, b) = (given.iteration().unwrap(), named.iteration().unwrap());
+        assert_eq!(
+            a.update, b.update,
+            "{spec}: the given device computes what the named one does"
+        );
+        rows.push(format!("{:?}", a.update));
+    }
+    (rows, recorded)
+}
+
+#[test]
+fn a_device_the_program_makes_trains_as_its_name_does() {
+    use critic::burn::tensor::Device;
+    let (_, spec) = on_given_device(Device::flex().autodiff(), DeviceSpec::Flex);
+    assert_eq!(
+        spec,
+        DeviceSpec::Flex,
+        "an autodiff device is recorded by its plain name"
+    );
+    #[cfg(feature = "ndarray")]
+    {
+        #[allow(deprecated)]
+        let (_, spec) = on_given_device(Device::ndarray(), DeviceSpec::NdArray);
+        assert_eq!(spec, DeviceSpec::NdArray);
+    }
+    #[cfg(feature = "wgpu")]
+    {
+        let icds = std::fs::read_dir("/usr/share/vulkan/icd.d")
+            .map(|d| d.flatten().count())
+            .unwrap_or(0);
+        if icds == 0 {
+            skip::skipped(
+                "vulkan",
+                "a_device_the_program_makes_trains_as_its_name_does (wgpu)",
+                "no Vulkan driver installed (apt-get install mesa-vulkan-drivers)",
+            );
+            return;
+        }
+        let wgpu = DeviceSpec::Wgpu(critic::device::WgpuAdapter::Cpu);
+        let (_, spec) = on_given_device(Device::wgpu(critic::burn::tensor::DeviceKind::Cpu), wgpu);
+        assert_eq!(spec, wgpu);
+    }
+}

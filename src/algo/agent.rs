@@ -60,6 +60,10 @@ pub struct Agent<P = Actor, V = Critic> {
     /// The weight of the entropy bonus in the policy loss (see
     /// [`ActorLearner::with_entropy_bonus`]); 0 in [`Agent::new`].
     pub entropy_coef: f64,
+    /// Whether the built-in networks on flex take their gradients from critic's fused
+    /// kernels (`TrainConfig::fused_kernels`); true in [`Agent::new`]. Off, they go through
+    /// Burn's autodiff of the losses in `critic::algo`, as every other network does.
+    pub fused_kernels: bool,
 }
 
 impl<P: PolicyNetwork, V: ValueNetwork> Agent<P, V> {
@@ -83,7 +87,22 @@ impl<P: PolicyNetwork, V: ValueNetwork> Agent<P, V> {
             max_grad_norm,
             normalize_advantages: false,
             entropy_coef: 0.0,
+            fused_kernels: true,
         }
+    }
+
+    /// This agent with each network's optimizer as `policy` and `value` say (`epsilon` for
+    /// both), fresh: critic's one-pass Adam on flex for Adam without weight decay, Burn's
+    /// `Adam` or `AdamW` otherwise. Call it before the first step.
+    pub fn with_optimizers(
+        mut self,
+        policy: &crate::config::OptimizerConfig,
+        value: &crate::config::OptimizerConfig,
+        epsilon: f64,
+    ) -> Self {
+        self.actor_optim = policy.init(epsilon);
+        self.critic_optim = value.init(epsilon);
+        self
     }
 
     /// The actor and the critic, each with its Adam, borrowed apart: the two halves of an
@@ -98,12 +117,14 @@ impl<P: PolicyNetwork, V: ValueNetwork> Agent<P, V> {
                 max_grad_norm: self.max_grad_norm,
                 normalize_advantages: self.normalize_advantages,
                 entropy_coef: self.entropy_coef,
+                fused_kernels: self.fused_kernels,
             },
             CriticLearner {
                 critic: &mut self.critic,
                 optim: &mut self.critic_optim,
                 lr: self.value_lr,
                 max_grad_norm: self.max_grad_norm,
+                fused_kernels: self.fused_kernels,
             },
         )
     }
@@ -203,9 +224,16 @@ pub struct ActorLearner<'a, P = Actor> {
     max_grad_norm: f64,
     normalize_advantages: bool,
     entropy_coef: f64,
+    fused_kernels: bool,
 }
 
 impl<P: PolicyNetwork> ActorLearner<'_, P> {
+    /// The built-in actor, where its gradients come from critic's fused kernels (it is the
+    /// built-in one, and `fused_kernels` is on); `None` means Burn's autodiff of the loss.
+    pub(crate) fn fused_actor(&self) -> Option<&Actor> {
+        self.actor.as_builtin().filter(|_| self.fused_kernels)
+    }
+
     /// The loss a policy step minimises: `policy_loss - entropy_coef * mean entropy of dist`
     /// (the policy's distribution on the same observations), or `policy_loss` itself when
     /// `entropy_coef` is 0.
@@ -278,6 +306,7 @@ pub struct CriticLearner<'a, V = Critic> {
     optim: &'a mut ModuleOptimizer,
     lr: f64,
     max_grad_norm: f64,
+    fused_kernels: bool,
 }
 
 impl<V: ValueNetwork> CriticLearner<'_, V> {
@@ -318,7 +347,8 @@ impl<V: ValueNetwork> CriticLearner<'_, V> {
         returns: Tensor<1>,
         during: impl Fn() -> String,
     ) -> Result<(f64, f64), NonFinite> {
-        let fused = (self.critic.as_builtin()).and_then(|critic| {
+        let builtin = self.critic.as_builtin().filter(|_| self.fused_kernels);
+        let fused = builtin.and_then(|critic| {
             crate::flex::value_grad::value_loss_and_grads(critic, &obs, &returns)
         });
         let (loss, params) = match fused {

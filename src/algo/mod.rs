@@ -57,6 +57,10 @@ pub struct UpdateStats {
     pub policy_grad_norm: f64,
     /// Mean global L2 norm of the critic's gradients before clipping.
     pub value_grad_norm: f64,
+    /// The update rule's own named numbers (the policy's half's, then the critic's): each a
+    /// column of `progress.csv` and a TensorBoard scalar `rule/NAME`. The rule lists their
+    /// names in [`PolicyUpdate::scalar_names`].
+    pub scalars: Vec<(String, f64)>,
 }
 
 impl UpdateStats {
@@ -75,6 +79,8 @@ impl UpdateStats {
 
     /// The diagnostics of an update from those of its two halves.
     pub fn of(actor: ActorStats, critic: CriticStats) -> Self {
+        let mut scalars = actor.scalars;
+        scalars.extend(critic.scalars);
         Self {
             policy_loss: actor.policy_loss,
             value_loss_before: critic.value_loss_before,
@@ -86,6 +92,7 @@ impl UpdateStats {
             clip_fraction: actor.clip_fraction,
             policy_grad_norm: actor.policy_grad_norm,
             value_grad_norm: critic.value_grad_norm,
+            scalars,
         }
     }
 }
@@ -107,6 +114,8 @@ pub struct ActorStats {
     pub clip_fraction: Option<f64>,
     /// See [`UpdateStats::policy_grad_norm`].
     pub policy_grad_norm: f64,
+    /// Numbers of the rule's own, by name (see [`UpdateStats::scalars`]).
+    pub scalars: Vec<(String, f64)>,
 }
 
 /// Diagnostics of the critic's half of an update (see [`UpdateStats`] for each field).
@@ -118,6 +127,8 @@ pub struct CriticStats {
     pub value_loss_after: f64,
     /// See [`UpdateStats::value_grad_norm`].
     pub value_grad_norm: f64,
+    /// Numbers of the rule's own, by name (see [`UpdateStats::scalars`]).
+    pub scalars: Vec<(String, f64)>,
 }
 
 /// What an update draws from the run's RNG before it starts, so that its two halves can run
@@ -169,6 +180,15 @@ pub trait PolicyUpdate {
     fn policy_steps(&self, batch_size: usize) -> u64 {
         let _ = batch_size;
         1
+    }
+
+    /// The names of the numbers of its own the rule reports in [`ActorStats::scalars`] and
+    /// [`CriticStats::scalars`]: a run's `progress.csv` has a column for each, after critic's
+    /// own (empty in an iteration that does not report it), and TensorBoard a scalar
+    /// `rule/NAME`. A name is letters, digits and `_`, and not one of critic's columns. None by
+    /// default.
+    fn scalar_names(&self) -> Vec<String> {
+        Vec::new()
     }
 
     /// The whole update, in one thread: the plan, the policy's steps, the critic's steps.

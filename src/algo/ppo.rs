@@ -159,7 +159,7 @@ fn surrogate_step<P: PolicyNetwork>(
 ) -> SurrogateGrads {
     let actor = &*learner.actor;
     let coef = learner.entropy_coef();
-    if let Some(builtin) = actor.as_builtin()
+    if let Some(builtin) = learner.fused_actor()
         && let Some(step) =
             clipped_surrogate_and_grads(builtin, &obs, &actions, &adv, &old, eps, coef)
     {
@@ -254,6 +254,8 @@ impl PolicyUpdate for Ppo {
             minibatches += 1;
         }
         let m = minibatches as f64;
+        // What the steps left in Burn's autodiff graph (see `crate::nn::release_graph`).
+        crate::nn::release_graph(&batch.obs.device());
         Ok(ActorStats {
             policy_loss: policy_loss / m,
             entropy,
@@ -262,6 +264,7 @@ impl PolicyUpdate for Ppo {
             ratio_min,
             clip_fraction: Some(clipped / m),
             policy_grad_norm: p_norm / m,
+            scalars: Vec::new(),
         })
     }
 
@@ -290,10 +293,13 @@ impl PolicyUpdate for Ppo {
         }
         let value_loss_after =
             learner.batch_value_loss(batch, || "the end of the update".into())?;
+        // What the steps left in Burn's autodiff graph (see `crate::nn::release_graph`).
+        crate::nn::release_graph(&batch.obs.device());
         Ok(CriticStats {
             value_loss_before,
             value_loss_after,
             value_grad_norm: v_norm / minibatches as f64,
+            scalars: Vec::new(),
         })
     }
 }

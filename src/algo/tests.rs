@@ -46,7 +46,7 @@ fn actor_output(agent: &Agent) -> Vec<f32> {
             v.extend(to_f32s(log_std));
             v
         }
-        PolicyOutput::Categorical { .. } => unreachable!(),
+        _ => unreachable!("the built-in actor on a Box is a Gaussian"),
     }
 }
 

@@ -82,6 +82,8 @@ impl PolicyUpdate for Vpg {
             .map(|(new, old)| new - old)
             .collect();
         let (ratio_max, ratio_min, approx_kl) = ratio_stats(&log_ratio);
+        // What the steps left in Burn's autodiff graph (see `crate::nn::release_graph`).
+        crate::nn::release_graph(&batch.obs.device());
         Ok(ActorStats {
             policy_loss: step.policy_loss,
             entropy,
@@ -90,6 +92,7 @@ impl PolicyUpdate for Vpg {
             ratio_min,
             clip_fraction: None,
             policy_grad_norm,
+            scalars: Vec::new(),
         })
     }
 
@@ -114,10 +117,13 @@ impl PolicyUpdate for Vpg {
         }
         let value_loss_after =
             learner.batch_value_loss(batch, || format!("the end of the {k_total} value steps"))?;
+        // What the steps left in Burn's autodiff graph (see `crate::nn::release_graph`).
+        crate::nn::release_graph(&batch.obs.device());
         Ok(CriticStats {
             value_loss_before,
             value_loss_after,
             value_grad_norm: value_grad_norm / k_total as f64,
+            scalars: Vec::new(),
         })
     }
 }
@@ -132,7 +138,7 @@ fn policy_gradient<P: PolicyNetwork>(
 ) -> (PolicyGrads, f64) {
     let actor = &*learner.actor;
     let coef = learner.entropy_coef();
-    if let Some(builtin) = actor.as_builtin()
+    if let Some(builtin) = learner.fused_actor()
         && let Some(step) =
             vanilla_pg_and_grads(builtin, &batch.obs, &batch.actions, &advantages, coef)
     {

@@ -15,10 +15,15 @@ use crate::device::DeviceSpec;
 use crate::nn::{ActorConfig, CriticConfig};
 
 mod compare;
+mod networks;
+mod optimizer;
 pub mod presets;
 mod validate;
 
 pub use compare::{first_difference, value_of};
+pub use networks::Networks;
+pub(crate) use networks::name_of as networks_name_of;
+pub use optimizer::{LrSchedule, OptimizerChoice, OptimizerConfig, OptimizerName};
 pub use validate::{
     DEFAULT_EVAL_MAX_EPISODE_STEPS, LOG_STD_INIT_RANGE, MAX_BATCH_SIZE, MAX_CPU_THREADS,
     MAX_ENV_THREADS, MAX_EVAL_EPISODE_STEPS, MAX_EVAL_EPISODES, MAX_NUM_ENVS, MAX_PARAMETERS,
@@ -36,7 +41,7 @@ pub const WRITTEN_KEYS: [&str; 6] = [
 
 /// The keys that change only how fast a run goes, never what it computes: a resume may set
 /// them otherwise than the run had them, and runs that differ only in them are the same run.
-pub const SPEED_KEYS: [&str; 2] = ["env_threads", "overlap"];
+pub const SPEED_KEYS: [&str; 3] = ["env_threads", "overlap", "fused_kernels"];
 
 /// Everything that defines a training run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -56,18 +61,26 @@ pub struct TrainConfig {
     pub gamma: f64,
     /// GAE lambda.
     pub gae_lambda: f64,
-    /// Adam learning rate of the policy network (constant, unless `anneal_lr`).
+    /// Learning rate of the policy network (constant, unless `lr_schedule` or `anneal_lr`).
     pub policy_lr: f64,
-    /// Adam learning rate of the value network (constant, unless `anneal_lr`).
+    /// Learning rate of the value network (constant, unless `lr_schedule` or `anneal_lr`).
     pub value_lr: f64,
     /// Decay both learning rates linearly, as CleanRL does: iteration `i` (from 1) of `n`
     /// uses `(1 - (i - 1) / n) * lr`, the full rate at iteration 1 and `lr / n` at the last.
     /// It depends on the iteration counter alone, so a resumed run keeps the schedule (a
     /// resume that changes `total_steps` changes `n`, and the rates from then on). Off in the
-    /// paper.
+    /// paper. The same as `lr_schedule = "linear"`, the older spelling.
     pub anneal_lr: bool,
-    /// Adam epsilon (PyTorch's 1e-8; Burn's default is 1e-5).
+    /// How both learning rates change over the run ([`LrSchedule`]): `constant` (the paper's),
+    /// `linear`, `cosine`, or `{ custom = "NAME" }` for a function given to
+    /// [`crate::TrainerBuilder::lr_schedule`].
+    pub lr_schedule: LrSchedule,
+    /// Adam epsilon of both optimizers (PyTorch's 1e-8; Burn's default is 1e-5).
     pub adam_epsilon: f64,
+    /// The policy network's optimizer ([`OptimizerConfig`]: Adam or AdamW, betas, weight decay).
+    pub policy_optimizer: OptimizerConfig,
+    /// The value network's optimizer.
+    pub value_optimizer: OptimizerConfig,
     /// Global L2 norm each network's gradient is clipped to.
     pub max_grad_norm: f64,
     /// Normalise observations with a running mean and variance.
@@ -97,6 +110,10 @@ pub struct TrainConfig {
     pub actor: ActorConfig,
     /// Value network.
     pub critic: CriticConfig,
+    /// Which networks the run trains: `"mlp"`, critic's of `actor` and `critic`, or
+    /// `{ custom = "NAME" }`, networks of your own ([`Networks`]); then config.toml has no
+    /// `[actor]` or `[critic]`.
+    pub networks: Networks,
     /// Evaluate after every this many env steps, and at the end (0: never).
     pub eval_every: u64,
     /// Deterministic episodes per evaluation.
@@ -127,6 +144,12 @@ pub struct TrainConfig {
     /// are fixed before the update). The run is the same, bit for bit, either way; off runs
     /// the same steps one after the other. A resume may change it.
     pub overlap: bool,
+    /// Take the gradients of critic's built-in networks on flex from its fused kernels
+    /// (`critic::flex`: hand-derived, the same bits as Burn's autodiff, about twice as fast).
+    /// Off, they go through Burn's autodiff of the losses in `critic::algo` (src/algo/), as
+    /// networks of your own always do: turn it off to try a loss you changed there. The run is
+    /// the same, bit for bit, either way, so a resume may change it.
+    pub fused_kernels: bool,
 }
 
 impl Default for TrainConfig {
@@ -142,7 +165,10 @@ impl Default for TrainConfig {
             policy_lr: 3e-4,
             value_lr: 3e-4,
             anneal_lr: false,
+            lr_schedule: LrSchedule::Constant,
             adam_epsilon: 1e-8,
+            policy_optimizer: OptimizerConfig::default(),
+            value_optimizer: OptimizerConfig::default(),
             max_grad_norm: 1.0,
             normalize_observations: true,
             obs_clip: 10.0,
@@ -152,6 +178,7 @@ impl Default for TrainConfig {
             algo: Algo::Vpg(Vpg::default()),
             actor: ActorConfig::default(),
             critic: CriticConfig::default(),
+            networks: Networks::Mlp,
             eval_every: 20_000,
             eval_episodes: 5,
             eval_max_episode_steps: 0,
@@ -161,6 +188,7 @@ impl Default for TrainConfig {
             cpu_threads: 1,
             env_threads: 0,
             overlap: true,
+            fused_kernels: true,
         }
     }
 }
@@ -246,9 +274,14 @@ impl TrainConfig {
         Ok(config)
     }
 
-    /// The config as TOML, every key written out.
+    /// The config as TOML, every key written out (but `[actor]` and `[critic]` where the
+    /// networks are your own: they would describe networks the run never built).
     pub fn to_toml(&self) -> String {
-        toml::to_string_pretty(self).expect("config serialises to TOML")
+        let text = toml::to_string_pretty(self).expect("config serialises to TOML");
+        match self.networks {
+            Networks::Mlp => text,
+            Networks::Custom(_) => networks::without_mlp_tables(&text),
+        }
     }
 
     /// Transitions per iteration.
@@ -277,13 +310,37 @@ impl TrainConfig {
         self.total_steps.div_ceil(self.batch_size() as u64)
     }
 
-    /// The learning rates `(policy, value)` of iteration `iteration` (1-based): `policy_lr`
-    /// and `value_lr`, times `1 - (iteration - 1) / iterations()` with `anneal_lr`.
-    pub fn learning_rates(&self, iteration: u64) -> (f64, f64) {
-        if !self.anneal_lr {
-            return (self.policy_lr, self.value_lr);
+    /// The schedule the run follows: `lr_schedule`, or `linear` where `anneal_lr` says so.
+    pub fn schedule(&self) -> LrSchedule {
+        match (&self.lr_schedule, self.anneal_lr) {
+            (LrSchedule::Constant, true) => LrSchedule::Linear,
+            (schedule, _) => schedule.clone(),
         }
-        let frac = 1.0 - (iteration.saturating_sub(1)) as f64 / self.iterations() as f64;
+    }
+
+    /// The learning rates `(policy, value)` of iteration `iteration` (1-based): `policy_lr`
+    /// and `value_lr` times the schedule's factor ([`TrainConfig::schedule`]); with a custom
+    /// schedule, the rates as set (the trainer applies the function's factor).
+    pub fn learning_rates(&self, iteration: u64) -> (f64, f64) {
+        self.learning_rates_with(iteration, |_, _| 1.0)
+    }
+
+    /// [`TrainConfig::learning_rates`], with `custom` computing the factor of a custom
+    /// schedule from the iteration and the run's iterations.
+    pub fn learning_rates_with(
+        &self,
+        iteration: u64,
+        custom: impl Fn(u64, u64) -> f64,
+    ) -> (f64, f64) {
+        let n = self.iterations();
+        let frac = match self.schedule() {
+            // The constant rates as set, not multiplied by 1.
+            LrSchedule::Constant => return (self.policy_lr, self.value_lr),
+            // CleanRL's formula as it was (`1 - (i - 1) / n` times the rate).
+            LrSchedule::Linear => 1.0 - (iteration.saturating_sub(1)) as f64 / n as f64,
+            LrSchedule::Custom(_) => custom(iteration, n),
+            schedule => schedule.factor(iteration, n).unwrap_or(1.0),
+        };
         (frac * self.policy_lr, frac * self.value_lr)
     }
 }
@@ -580,6 +637,11 @@ mod tests {
                     policy_lr: lrs.0,
                     value_lr: lrs.1,
                     adam_epsilon: lrs.2,
+                    lr_schedule: if overlap { LrSchedule::Cosine } else { LrSchedule::Constant },
+                    policy_optimizer: OptimizerConfig::new().with_beta_2(0.99),
+                    value_optimizer: OptimizerConfig::new()
+                        .with_name(OptimizerName::AdamW)
+                        .with_weight_decay(0.01),
                     max_grad_norm,
                     normalize_observations,
                     obs_clip,
@@ -590,6 +652,7 @@ mod tests {
                     algo,
                     actor: ActorConfig { hidden: hidden.clone(), log_std_init },
                     critic: CriticConfig { hidden },
+                    networks: Networks::Mlp,
                     eval_every: every.0,
                     eval_episodes: every.1,
                     eval_max_episode_steps: every.2,
@@ -599,6 +662,7 @@ mod tests {
                     cpu_threads,
                     env_threads,
                     overlap,
+                    fused_kernels: overlap,
                 };
                 prop_assume!(c.validate().is_ok());
                 let back = TrainConfig::from_toml(&c.to_toml(), "round trip").unwrap();

@@ -100,6 +100,26 @@ impl TrainConfig {
                 return bad(format!("{name} must be a positive number (got {v})"));
             }
         }
+        for (key, optimizer) in [
+            ("policy_optimizer", &self.policy_optimizer),
+            ("value_optimizer", &self.value_optimizer),
+        ] {
+            if let Some(problem) = optimizer.problem(key) {
+                return bad(problem);
+            }
+        }
+        if self.anneal_lr
+            && !matches!(
+                self.lr_schedule,
+                super::LrSchedule::Constant | super::LrSchedule::Linear
+            )
+        {
+            return bad(
+                "anneal_lr = true is lr_schedule = \"linear\"; it cannot be combined with \
+                 another lr_schedule (set anneal_lr = false)"
+                    .into(),
+            );
+        }
         if self.max_grad_norm.is_nan() || self.max_grad_norm <= 0.0 {
             return bad(format!(
                 "max_grad_norm must be positive (got {})",

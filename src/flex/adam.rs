@@ -43,6 +43,8 @@ pub fn adam(epsilon: f64) -> ModuleOptimizer {
 /// Adam (no weight decay, no AMSGrad) whose flex `f32` steps are one loop per parameter.
 #[derive(Clone)]
 pub struct FusedAdam {
+    beta_1: f32,
+    beta_2: f32,
     epsilon: f32,
     /// Burn's Adam with the same settings, for what the loop does not cover.
     burn: Adam,
@@ -51,12 +53,22 @@ pub struct FusedAdam {
 impl FusedAdam {
     /// Betas 0.9 and 0.999 and the given epsilon.
     pub fn new(epsilon: f32) -> Self {
+        Self::with_betas(BETA_1, BETA_2, epsilon)
+    }
+
+    /// The given betas and epsilon.
+    pub fn with_betas(beta_1: f32, beta_2: f32, epsilon: f32) -> Self {
         let burn = AdamConfig::new()
-            .with_beta_1(BETA_1)
-            .with_beta_2(BETA_2)
+            .with_beta_1(beta_1)
+            .with_beta_2(beta_2)
             .with_epsilon(epsilon)
             .build();
-        Self { epsilon, burn }
+        Self {
+            beta_1,
+            beta_2,
+            epsilon,
+            burn,
+        }
     }
 }
 
@@ -107,7 +119,7 @@ impl Optimizer for FusedAdam {
         FUSED_STEPS.with(|c| c.set(c.get() + 1));
         let (time, m, v) = match moments {
             Some((time, mut m, mut v)) => {
-                let coefs = Coefs::new(lr, self.epsilon, time + 1);
+                let coefs = Coefs::new(self, lr, time + 1);
                 step_in_place(
                     &mut param.storage_mut::<f32>()[..n],
                     &grad.storage::<f32>()[..n],
@@ -118,7 +130,7 @@ impl Optimizer for FusedAdam {
                 (time + 1, m, v)
             }
             None => {
-                let coefs = Coefs::new(lr, self.epsilon, 1);
+                let coefs = Coefs::new(self, lr, 1);
                 let (m, v) = first_step_in_place(
                     &mut param.storage_mut::<f32>()[..n],
                     &grad.storage::<f32>()[..n],
@@ -139,6 +151,8 @@ impl Optimizer for FusedAdam {
 
 /// The step's scalars.
 struct Coefs {
+    beta_1: f32,
+    beta_2: f32,
     lr: f32,
     /// `sqrt(1 - b2^t) / (1 - b1^t)`.
     factor: f32,
@@ -149,28 +163,32 @@ struct Coefs {
 impl Coefs {
     /// The scalars of step `time` (1 for the first), in Burn's order and precision (its scalar
     /// operations on `f32` tensors use `f32`).
-    fn new(lr: LearningRate, epsilon: f32, time: usize) -> Self {
+    fn new(adam: &FusedAdam, lr: LearningRate, time: usize) -> Self {
         let t = time as i32;
-        let bias_correction2_sqrt = (1.0 - BETA_2.powi(t)).sqrt();
+        let (beta_1, beta_2) = (adam.beta_1, adam.beta_2);
+        let bias_correction2_sqrt = (1.0 - beta_2.powi(t)).sqrt();
         Self {
+            beta_1,
+            beta_2,
             lr: lr as f32,
-            factor: bias_correction2_sqrt / (1.0 - BETA_1.powi(t)),
-            epsilon: epsilon * bias_correction2_sqrt,
+            factor: bias_correction2_sqrt / (1.0 - beta_1.powi(t)),
+            epsilon: adam.epsilon * bias_correction2_sqrt,
         }
     }
 }
 
 /// One Adam step over the buffers, operation for operation as Burn's `Adam`.
 fn step_in_place(param: &mut [f32], grad: &[f32], m: &mut [f32], v: &mut [f32], c: &Coefs) {
-    let (f1, f2) = (1.0 - BETA_1, 1.0 - BETA_2);
+    let (b1, b2) = (c.beta_1, c.beta_2);
+    let (f1, f2) = (1.0 - b1, 1.0 - b2);
     for (((p, &g), m), v) in param
         .iter_mut()
         .zip(grad)
         .zip(m.iter_mut())
         .zip(v.iter_mut())
     {
-        *m = *m * BETA_1 + g * f1;
-        *v = *v * BETA_2 + (g * g) * f2;
+        *m = *m * b1 + g * f1;
+        *v = *v * b2 + (g * g) * f2;
         let update = (*m * c.factor) / (v.sqrt() + c.epsilon);
         *p -= update * c.lr;
     }
@@ -179,7 +197,7 @@ fn step_in_place(param: &mut [f32], grad: &[f32], m: &mut [f32], v: &mut [f32], 
 /// Burn's first step, which starts the moments at `g (1 - b1)` and `g^2 (1 - b2)` (not from
 /// zero moments: `0 b1 + (-0)` would turn a gradient's `-0` into `+0`); returns the moments.
 fn first_step_in_place(param: &mut [f32], grad: &[f32], c: &Coefs) -> (Vec<f32>, Vec<f32>) {
-    let (f1, f2) = (1.0 - BETA_1, 1.0 - BETA_2);
+    let (f1, f2) = (1.0 - c.beta_1, 1.0 - c.beta_2);
     let mut m = Vec::with_capacity(grad.len());
     let mut v = Vec::with_capacity(grad.len());
     for (p, &g) in param.iter_mut().zip(grad) {
@@ -224,9 +242,18 @@ mod tests {
     /// rates: parameters and both moments agree with Burn's `Adam` in every bit.
     #[test]
     fn fused_steps_are_bit_identical_to_burns_adam() {
+        fused_steps_match_burns(0.9, 0.999, 1e-8);
+        fused_steps_match_burns(0.8, 0.99, 1e-5);
+    }
+
+    fn fused_steps_match_burns(beta_1: f32, beta_2: f32, epsilon: f32) {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
-        let fused = FusedAdam::new(1e-8);
-        let burn = AdamConfig::new().with_epsilon(1e-8).build();
+        let fused = FusedAdam::with_betas(beta_1, beta_2, epsilon);
+        let burn = AdamConfig::new()
+            .with_beta_1(beta_1)
+            .with_beta_2(beta_2)
+            .with_epsilon(epsilon)
+            .build();
         let mut p_fused = random(&mut rng, [37, 5], 1.0);
         let mut p_burn = p_fused.clone();
         FUSED_STEPS.with(|c| c.set(0));
@@ -264,7 +291,11 @@ mod tests {
             );
         }
         // Every step took the one-pass loop, not Burn's Adam.
-        assert_eq!(FUSED_STEPS.with(|c| c.get()), 20);
+        assert_eq!(
+            FUSED_STEPS.with(|c| c.get()),
+            20,
+            "betas {beta_1}, {beta_2}"
+        );
     }
 
     /// A strided (transposed) parameter goes through Burn's Adam and gives its result.

@@ -6,7 +6,8 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::distribution::{
-    categorical_entropy, categorical_log_prob, gaussian_entropy, gaussian_log_prob,
+    HALF_LN_2PI, categorical_entropy, categorical_log_prob, gaussian_entropy, gaussian_log_prob,
+    state_dependent_gaussian_log_prob,
 };
 use super::init::{standard_normal, unit};
 use super::mlp::{Mlp, orthogonal_linear};
@@ -73,6 +74,14 @@ pub enum PolicyOutput {
         /// `[act]`.
         log_std: Tensor<1>,
     },
+    /// Diagonal Gaussian with a log-std per observation, as a network head computes it (SB3's
+    /// `use_sde`-free "state-dependent std" policies, SAC-style heads).
+    StateDependentGaussian {
+        /// `[batch, act]`.
+        mean: Tensor<2>,
+        /// `[batch, act]`.
+        log_std: Tensor<2>,
+    },
     /// Categorical over `n` actions.
     Categorical {
         /// `[batch, n]`.
@@ -90,6 +99,9 @@ impl PolicyOutput {
         match self {
             PolicyOutput::Gaussian { mean, log_std } => {
                 gaussian_log_prob(mean.clone(), log_std.clone(), actions)
+            }
+            PolicyOutput::StateDependentGaussian { mean, log_std } => {
+                state_dependent_gaussian_log_prob(mean.clone(), log_std.clone(), actions)
             }
             PolicyOutput::Categorical { logits } => {
                 let [batch, _] = actions.dims();
@@ -113,11 +125,16 @@ impl PolicyOutput {
                 let raw: Vec<f32> = (0..n * act)
                     .map(|k| (mean[k] as f64 + std[k % act] * noise[k]) as f32)
                     .collect();
-                let actions = raw
-                    .chunks(act)
-                    .map(|a| Action::Box(a.iter().map(|x| *x as f64).collect()))
+                (raw.clone(), box_actions(&raw, act))
+            }
+            PolicyOutput::StateDependentGaussian { mean, log_std } => {
+                let [n, act] = mean.dims();
+                let (mean, log_std) = (to_f32s(mean.clone()), to_f32s(log_std.clone()));
+                let noise = standard_normal(rng, n * act);
+                let raw: Vec<f32> = (0..n * act)
+                    .map(|k| (mean[k] as f64 + (log_std[k] as f64).exp() * noise[k]) as f32)
                     .collect();
-                (raw, actions)
+                (raw.clone(), box_actions(&raw, act))
             }
             PolicyOutput::Categorical { logits } => {
                 let [_, k] = logits.dims();
@@ -151,12 +168,10 @@ impl PolicyOutput {
     /// action (the first on ties).
     pub fn mode(&self) -> Vec<Action> {
         match self {
-            PolicyOutput::Gaussian { mean, .. } => {
+            PolicyOutput::Gaussian { mean, .. }
+            | PolicyOutput::StateDependentGaussian { mean, .. } => {
                 let [_, act] = mean.dims();
-                to_f32s(mean.clone())
-                    .chunks(act)
-                    .map(|a| Action::Box(a.iter().map(|x| *x as f64).collect()))
-                    .collect()
+                box_actions(&to_f32s(mean.clone()), act)
             }
             PolicyOutput::Categorical { logits } => {
                 let [_, k] = logits.dims();
@@ -181,9 +196,21 @@ impl PolicyOutput {
     pub fn mean_entropy(&self) -> Tensor<1> {
         match self {
             PolicyOutput::Gaussian { log_std, .. } => gaussian_entropy(log_std.clone()),
+            PolicyOutput::StateDependentGaussian { log_std, .. } => log_std
+                .clone()
+                .add_scalar(0.5 + HALF_LN_2PI)
+                .sum_dim(1)
+                .mean(),
             PolicyOutput::Categorical { logits } => categorical_entropy(logits.clone()).mean(),
         }
     }
+}
+
+/// Rows of `act` values as Box actions.
+fn box_actions(rows: &[f32], act: usize) -> Vec<Action> {
+    rows.chunks(act)
+        .map(|a| Action::Box(a.iter().map(|x| *x as f64).collect()))
+        .collect()
 }
 
 /// The policy network: an MLP body and a head giving a Gaussian mean (no tanh) or logits.
@@ -216,5 +243,49 @@ impl Actor {
     /// Whether actions are continuous (Gaussian) rather than discrete.
     pub fn is_gaussian(&self) -> bool {
         self.log_std.is_some()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::tensor::TensorData;
+    use rand::SeedableRng;
+
+    /// A log-std per row that repeats one row is the state-independent Gaussian: the same
+    /// log-densities, entropy, mode and samples.
+    #[test]
+    fn a_state_dependent_gaussian_with_equal_rows_is_the_plain_one() {
+        let d = Device::flex();
+        let t2 = |v: Vec<f32>| Tensor::<2>::from_data(TensorData::new(v, [3, 2]), &d);
+        let mean = t2(vec![0.0, 1.0, -0.5, 2.0, 0.3, -1.2]);
+        let row = vec![-0.5f32, 0.3];
+        let plain = PolicyOutput::Gaussian {
+            mean: mean.clone(),
+            log_std: Tensor::<1>::from_data(TensorData::new(row.clone(), [2]), &d),
+        };
+        let per_row = PolicyOutput::StateDependentGaussian {
+            mean,
+            log_std: t2(row.repeat(3)),
+        };
+        let actions = t2(vec![0.2, 0.0, 1.0, 2.5, -0.1, 0.4]);
+        let close = |a: Vec<f32>, b: Vec<f32>| {
+            assert_eq!(a.len(), b.len());
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x - y).abs() < 1e-5, "{a:?} vs {b:?}");
+            }
+        };
+        close(
+            to_f32s(plain.log_prob(actions.clone())),
+            to_f32s(per_row.log_prob(actions)),
+        );
+        close(
+            to_f32s(plain.mean_entropy()),
+            to_f32s(per_row.mean_entropy()),
+        );
+        assert_eq!(plain.mode(), per_row.mode());
+        let rng = || rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let ((a, _), (b, _)) = (plain.sample(&mut rng()), per_row.sample(&mut rng()));
+        close(a, b);
     }
 }

@@ -18,6 +18,22 @@ pub fn gaussian_log_prob(mean: Tensor<2>, log_std: Tensor<1>, actions: Tensor<2>
     per_dim.sum_dim(1).reshape([batch])
 }
 
+/// Log-density of `actions` under diagonal Gaussians with a log-std per observation, summed
+/// over action dimensions.
+///
+/// # Shapes
+/// `mean`, `log_std`, `actions: [batch, act]` -> `[batch]`.
+pub fn state_dependent_gaussian_log_prob(
+    mean: Tensor<2>,
+    log_std: Tensor<2>,
+    actions: Tensor<2>,
+) -> Tensor<1> {
+    let [batch, _] = mean.dims();
+    let z = (actions - mean) / log_std.clone().exp();
+    let per_dim = z.powi_scalar(2).mul_scalar(-0.5) - log_std - HALF_LN_2PI;
+    per_dim.sum_dim(1).reshape([batch])
+}
+
 /// Entropy of a diagonal Gaussian with state-independent `log_std`: `sum(0.5 + 0.5 ln 2pi + log_std)`.
 ///
 /// # Shapes

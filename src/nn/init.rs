@@ -5,17 +5,23 @@ use rand::Rng;
 /// Gives the parameters of `module` the ids `base`, `base + 1`, ... in visiting order.
 ///
 /// Burn draws parameter ids at random, and they are written into module and optimizer files;
-/// fixed ids make two runs with the same seed save byte-identical checkpoints.
+/// fixed ids make two runs with the same seed save byte-identical checkpoints. A parameter
+/// the module holds twice (tied weights: one `Param` in two places) keeps one id, so it stays
+/// tied.
 pub fn with_sequential_ids<M: Module>(module: M, base: u64) -> M {
-    struct Ids(u64);
+    /// The next id, and the new id of each parameter seen so far.
+    struct Ids(u64, std::collections::HashMap<ParamId, ParamId>);
     impl ModuleMapper for Ids {
         fn map_float<const D: usize>(&mut self, mut param: Param<Tensor<D>>) -> Param<Tensor<D>> {
-            param.id = ParamId::from(self.0);
-            self.0 += 1;
+            let next = &mut self.0;
+            param.id = *self.1.entry(param.id).or_insert_with(|| {
+                *next += 1;
+                ParamId::from(*next - 1)
+            });
             param
         }
     }
-    module.map(&mut Ids(base))
+    module.map(&mut Ids(base, Default::default()))
 }
 
 /// The first parameter id of actors ([`with_sequential_ids`]).
@@ -89,6 +95,33 @@ pub fn orthogonal<R: Rng + ?Sized>(rows: usize, cols: usize, gain: f64, rng: &mu
 mod tests {
     use super::*;
     use rand::SeedableRng;
+
+    /// A module that holds one parameter twice (tied), and one of its own.
+    #[derive(Module, Debug)]
+    struct Tied {
+        a: Param<Tensor<1>>,
+        b: Param<Tensor<1>>,
+        c: Param<Tensor<1>>,
+    }
+
+    #[test]
+    fn tied_parameters_keep_one_id_and_the_others_count_on() {
+        let d = burn::tensor::Device::flex();
+        let p = Param::from_tensor(Tensor::<1>::zeros([2], &d));
+        let m = Tied {
+            a: p.clone(),
+            b: p,
+            c: Param::from_tensor(Tensor::<1>::ones([2], &d)),
+        };
+        let m = with_sequential_ids(m, 10);
+        assert_eq!(m.a.id, ParamId::from(10u64));
+        assert_eq!(
+            m.b.id,
+            ParamId::from(10u64),
+            "the tied parameter stays tied"
+        );
+        assert_eq!(m.c.id, ParamId::from(11u64));
+    }
 
     fn gram(m: &[f32], rows: usize, cols: usize, by_rows: bool) -> Vec<f64> {
         let n = if by_rows { rows } else { cols };

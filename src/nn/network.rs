@@ -15,7 +15,9 @@ use super::{Actor, Critic, PolicyOutput};
 /// A policy network: normalised observations `[batch, obs_dim]` to the policy's
 /// distribution over actions ([`PolicyOutput`]: a Gaussian mean with a log-std, or logits).
 ///
-/// For a Box action space, return [`PolicyOutput::Gaussian`] with one mean per action value;
+/// For a Box action space, return [`PolicyOutput::Gaussian`] with one mean per action value
+/// (and one log-std per action value, or [`PolicyOutput::StateDependentGaussian`] with a
+/// log-std per observation and action value);
 /// for a Discrete one, [`PolicyOutput::Categorical`] with one logit per action. The trainer
 /// samples from it, and the update rules differentiate its log-probabilities.
 pub trait PolicyNetwork: Module + Sync + 'static {
@@ -61,12 +63,16 @@ impl ValueNetwork for Critic {
     }
 }
 
-/// What a network factory ([`crate::TrainerBuilder::networks`]) builds for: the sizes of the
-/// env's observations and actions, and the device to put the parameters on.
+/// What a network factory ([`crate::TrainerBuilder::networks`]) builds for: the env's
+/// observation and action spaces, and the device to put the parameters on. Networks see each
+/// observation flattened row-major (`[batch, obs_dim]`); [`NetworkShape::observation_shape`]
+/// says how to fold it back (`[H, W, C]` for an image).
 #[derive(Clone, Debug)]
 pub struct NetworkShape {
-    /// Values per observation.
+    /// Values per observation (the observation space's flat size).
     pub obs_dim: usize,
+    /// The env's observation space (a Box), with its shape and bounds.
+    pub observation_space: Space,
     /// The env's action space: a Box (a Gaussian policy with `action_space.flat_dim()`
     /// means) or Discrete (`n` logits).
     pub action_space: Space,
@@ -75,6 +81,15 @@ pub struct NetworkShape {
 }
 
 impl NetworkShape {
+    /// The shape of one observation, as the env gives it (`[17]` for Hopper, `[H, W, C]` for
+    /// an image): a flat row of the networks' input is one such array, row-major.
+    pub fn observation_shape(&self) -> Vec<usize> {
+        match &self.observation_space {
+            Space::Box(b) => b.shape.clone(),
+            Space::Discrete(_) => vec![1],
+        }
+    }
+
     /// Outputs of a policy's last layer: action values for a Box, actions for Discrete.
     pub fn policy_outputs(&self) -> usize {
         match &self.action_space {

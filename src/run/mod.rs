@@ -113,7 +113,7 @@ pub fn run_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync
         write_durably(&out_dir.join(CONFIG_FILE), config.to_toml().as_bytes())?;
         let spaces = serde_json::to_string_pretty(&trainer.spaces()).expect("spaces serialise");
         write_durably(&out_dir.join(checkpoint::SPACES_FILE), spaces.as_bytes())?;
-        let log = CsvLogger::create(&out_dir.join(PROGRESS_FILE))?;
+        let log = CsvLogger::create(&out_dir.join(PROGRESS_FILE), &trainer.scalar_names())?;
         let events = config
             .tensorboard
             .then(|| EventWriter::create(out_dir, &config.to_toml()))
@@ -319,7 +319,11 @@ pub fn resume_with<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + S
         }
     }
     let progress = out_dir.join(PROGRESS_FILE);
-    let (log, rows, damage) = CsvLogger::resume(&progress, trainer.iterations_done())?;
+    let (log, rows, damage) = CsvLogger::resume(
+        &progress,
+        trainer.iterations_done(),
+        &trainer.scalar_names(),
+    )?;
     if rows < trainer.iterations_done() {
         let why = match damage {
             Some(damage) => format!("{damage}, so it and the rows after it were dropped"),
@@ -544,9 +548,9 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Session<P
         on_iteration: &mut impl FnMut(&Trainer<P, V, U>, &IterationStats),
     ) -> Result<(), TrainError> {
         let fields = row(stats, self.wall_offset + start.elapsed().as_secs_f64());
-        self.log.write_row(&fields)?;
+        self.log.write_row(&fields, stats)?;
         if let Some(events) = &mut self.events {
-            events.write_scalars(stats.env_steps, &numbers(&fields))?;
+            events.write_scalars(stats.env_steps, &numbers(&fields), &stats.update.scalars)?;
         }
         self.steps += config.batch_size() as u64;
         self.seconds = start.elapsed().as_secs_f64();

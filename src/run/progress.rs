@@ -53,10 +53,45 @@ pub const TIMING_COLUMNS: [&str; 5] = [
 /// its last. [`CsvLogger::resume`] takes such a file and gives its rows an empty last field.
 const COLUMNS_BEFORE_RESIDENT_MB: usize = 23;
 
-/// Writes `progress.csv`.
+/// Writes `progress.csv`: critic's [`COLUMNS`], then a column for each of the update rule's
+/// own scalars ([`crate::PolicyUpdate::scalar_names`]).
 pub struct CsvLogger {
     out: BufWriter<File>,
     path: std::path::PathBuf,
+    /// The rule's scalar names, the columns after critic's own.
+    rule_columns: Vec<String>,
+}
+
+/// The header of a `progress.csv` whose rule reports `rule_columns`.
+fn header(rule_columns: &[String]) -> String {
+    let mut header = COLUMNS.join(",");
+    for c in rule_columns {
+        header.push(',');
+        header.push_str(c);
+    }
+    header
+}
+
+/// Why `name` cannot be a column of a rule's own scalar, if it cannot: it must be letters,
+/// digits and `_`, and not one of critic's columns or another of the rule's.
+pub fn rule_column_problem(name: &str, earlier: &[String]) -> Option<String> {
+    if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        Some(format!(
+            "the update rule's scalar name `{name}` must be letters, digits and `_` (it is a \
+             progress.csv column and a TensorBoard tag)"
+        ))
+    } else if COLUMNS.contains(&name) {
+        Some(format!(
+            "the update rule's scalar name `{name}` is one of critic's own progress.csv \
+             columns; give it another name"
+        ))
+    } else if earlier.iter().any(|e| e == name) {
+        Some(format!(
+            "the update rule lists the scalar name `{name}` twice"
+        ))
+    } else {
+        None
+    }
 }
 
 /// A measured value, or an empty field. Non-finite values are never written (a run stops
@@ -72,8 +107,9 @@ fn num(v: f64) -> String {
 }
 
 impl CsvLogger {
-    /// Creates `path`, which must not exist, and writes the header.
-    pub fn create(path: &Path) -> Result<Self, TrainError> {
+    /// Creates `path`, which must not exist, and writes the header: [`COLUMNS`], then
+    /// `rule_columns`.
+    pub fn create(path: &Path, rule_columns: &[String]) -> Result<Self, TrainError> {
         let file = std::fs::OpenOptions::new()
             .write(true)
             .create_new(true)
@@ -82,8 +118,9 @@ impl CsvLogger {
         let mut logger = Self {
             out: BufWriter::new(file),
             path: path.to_path_buf(),
+            rule_columns: rule_columns.to_vec(),
         };
-        logger.line(&COLUMNS.join(","))?;
+        logger.line(&header(rule_columns))?;
         Ok(logger)
     }
 
@@ -92,14 +129,20 @@ impl CsvLogger {
     /// damaged (cut short by a crash or a full disk mid-write, not UTF-8, with too few or too
     /// many fields, out of order), so that the file agrees with the checkpoint as far as its
     /// good rows go. Returns the logger, the number of rows kept and, when the kept rows end
-    /// before `iteration` because of a damaged row, what was wrong with it.
-    pub fn resume(path: &Path, iteration: u64) -> Result<(Self, u64, Option<String>), TrainError> {
+    /// before `iteration` because of a damaged row, what was wrong with it. The file must have
+    /// the columns [`CsvLogger::create`] gives it for `rule_columns`.
+    pub fn resume(
+        path: &Path,
+        iteration: u64,
+        rule_columns: &[String],
+    ) -> Result<(Self, u64, Option<String>), TrainError> {
         let bytes = match std::fs::read(path) {
             Ok(bytes) => bytes,
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Vec::new(),
             Err(e) => return Err(TrainError::io("read", &path, e)),
         };
-        let header = COLUMNS.join(",");
+        let header = header(rule_columns);
+        let columns = COLUMNS.len() + rule_columns.len();
         let mut kept = vec![header.clone()];
         let mut lines = bytes.split_inclusive(|&b| b == b'\n');
         // A file from before the `resident_mb` column: its rows get an empty one.
@@ -107,15 +150,18 @@ impl CsvLogger {
         match lines.next().map(String::from_utf8_lossy) {
             None => {}
             Some(first) if first.trim_end() == header => {}
-            Some(first) if first.trim_end() == COLUMNS[..COLUMNS_BEFORE_RESIDENT_MB].join(",") => {
+            Some(first)
+                if rule_columns.is_empty()
+                    && first.trim_end() == COLUMNS[..COLUMNS_BEFORE_RESIDENT_MB].join(",") =>
+            {
                 missing = ",";
             }
             Some(first) => {
                 return Err(TrainError::corrupt(
                     path,
                     format!(
-                        "{} has the header `{}`, not critic's columns; it was not written by \
-                         this version of critic",
+                        "{} has the header `{}`, not `{header}`: it was not written by this \
+                         version of critic, or by a run whose update rule reports other scalars",
                         path.display(),
                         first.trim_end()
                     ),
@@ -139,10 +185,9 @@ impl CsvLogger {
             };
             let row = format!("{row}{missing}");
             let fields = row.split(',').count();
-            if fields != COLUMNS.len() {
+            if fields != columns {
                 damage = Some(format!(
-                    "row {row_number} has {fields} fields, not {}",
-                    COLUMNS.len()
+                    "row {row_number} has {fields} fields, not {columns}"
                 ));
                 break;
             }
@@ -164,6 +209,7 @@ impl CsvLogger {
             Self {
                 out: BufWriter::new(file),
                 path: path.to_path_buf(),
+                rule_columns: rule_columns.to_vec(),
             },
             rows,
             damage,
@@ -186,12 +232,18 @@ impl CsvLogger {
 
     /// Appends the row of one iteration; `wall_seconds` is the time since the run started.
     pub fn write(&mut self, s: &IterationStats, wall_seconds: f64) -> Result<(), TrainError> {
-        self.write_row(&row(s, wall_seconds))
+        self.write_row(&row(s, wall_seconds), s)
     }
 
-    /// Appends a row made by [`row`].
-    pub fn write_row(&mut self, fields: &[String]) -> Result<(), TrainError> {
-        self.line(&fields.join(","))
+    /// Appends a row made by [`row`] of `s`, with the rule's scalars of `s` after it.
+    pub fn write_row(&mut self, fields: &[String], s: &IterationStats) -> Result<(), TrainError> {
+        let mut line = fields.join(",");
+        for name in &self.rule_columns {
+            line.push(',');
+            let value = s.update.scalars.iter().find(|(n, _)| n == name);
+            line.push_str(&opt(value.map(|(_, v)| *v)));
+        }
+        self.line(&line)
     }
 }
 
@@ -302,7 +354,7 @@ mod tests {
         };
         let text = format!("{old_header}\n{}\n{}\n{}\n", row(1), row(2), row(3));
         std::fs::write(&path, text).unwrap();
-        let (logger, kept, damage) = CsvLogger::resume(&path, 2).unwrap();
+        let (logger, kept, damage) = CsvLogger::resume(&path, 2, &[]).unwrap();
         assert_eq!(damage, None);
         drop(logger);
         assert_eq!(kept, 2);
@@ -354,7 +406,7 @@ mod tests {
         ];
         for (bytes, why) in cases {
             std::fs::write(&path, &bytes).unwrap();
-            let (logger, kept, damage) = CsvLogger::resume(&path, 5).unwrap();
+            let (logger, kept, damage) = CsvLogger::resume(&path, 5, &[]).unwrap();
             drop(logger);
             assert_eq!((kept, damage.as_deref()), (2, Some(why)));
             assert_eq!(std::fs::read_to_string(&path).unwrap(), good);

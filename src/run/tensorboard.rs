@@ -430,13 +430,24 @@ impl EventWriter {
             .map_err(|e| TrainError::io("write", &self.path, e))
     }
 
-    /// Writes one event at `step` with the finite `(column, value)` pairs that have a tag,
-    /// and flushes.
-    pub fn write_scalars(&mut self, step: u64, values: &[(&str, f64)]) -> Result<(), TrainError> {
+    /// Writes one event at `step` with the finite `(column, value)` pairs that have a tag and
+    /// the update rule's finite scalars (tags `rule/NAME`), and flushes.
+    pub fn write_scalars(
+        &mut self,
+        step: u64,
+        values: &[(&str, f64)],
+        rule: &[(String, f64)],
+    ) -> Result<(), TrainError> {
+        let rule_tags: Vec<(String, f64)> = rule
+            .iter()
+            .map(|(name, v)| (format!("rule/{name}"), *v))
+            .collect();
         let scalars: Vec<Value<'_>> = values
             .iter()
+            .filter_map(|(c, v)| tag_of(c).map(|t| (t, *v)))
+            .chain(rule_tags.iter().map(|(t, v)| (t.as_str(), *v)))
             .filter(|(_, v)| v.is_finite())
-            .filter_map(|(c, v)| tag_of(c).map(|t| Value::Scalar(t, *v as f32)))
+            .map(|(t, v)| Value::Scalar(t, v as f32))
             .collect();
         self.record(&encode_event(now(), step as i64, None, &scalars))?;
         self.out
@@ -480,9 +491,13 @@ mod tests {
     fn events_round_trip_and_a_cut_record_ends_the_file() {
         let dir = tempfile::tempdir().unwrap();
         let mut w = EventWriter::create(dir.path(), "seed = 1\n").unwrap();
-        w.write_scalars(2048, &[("episode_return", 12.5), ("value_error", f64::NAN)])
-            .unwrap();
-        w.write_scalars(4096, &[("episode_return", -3.25), ("approx_kl", 1e-3)])
+        w.write_scalars(
+            2048,
+            &[("episode_return", 12.5), ("value_error", f64::NAN)],
+            &[],
+        )
+        .unwrap();
+        w.write_scalars(4096, &[("episode_return", -3.25), ("approx_kl", 1e-3)], &[])
             .unwrap();
         drop(w);
         let path = find_event_file(dir.path()).unwrap();
@@ -532,7 +547,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut w = EventWriter::create(dir.path(), "seed = 1\n").unwrap();
         for step in [2048, 4096, 6144] {
-            w.write_scalars(step, &[("episode_return", step as f64)])
+            w.write_scalars(step, &[("episode_return", step as f64)], &[])
                 .unwrap();
         }
         let path = w.path().to_path_buf();

@@ -27,7 +27,15 @@ pub struct TrainerBuilder<P = Actor, V = Critic, U = Algo> {
     rule_given: bool,
     /// A rule's settings that do not serialise, reported by [`TrainerBuilder::build`].
     error: Option<TrainError>,
+    /// The caller's device ([`TrainerBuilder::device`]), else `config.device` is opened.
+    device: Option<Device>,
+    /// A learning-rate schedule of the caller's ([`TrainerBuilder::lr_schedule`]).
+    schedule: Option<LrScheduleFn>,
 }
+
+/// A learning-rate schedule of your own: the factor of iteration `i` (from 1) of `n` on
+/// `policy_lr` and `value_lr`.
+pub type LrScheduleFn = std::sync::Arc<dyn Fn(u64, u64) -> f64 + Send + Sync>;
 
 /// Where the networks come from.
 enum NetworkFactory<P, V> {
@@ -62,6 +70,8 @@ impl TrainerBuilder {
             }),
             rule_given: false,
             error: None,
+            device: None,
+            schedule: None,
         }
     }
 }
@@ -89,12 +99,25 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> TrainerBu
     /// Trains networks of your own: `make` builds the policy and the value network for the
     /// envs' [`NetworkShape`], with their parameters on `shape.device`. Burn's initialisers
     /// draw from that device's RNG, which is seeded with `config.seed` first, so the same seed
-    /// gives the same networks. `config.actor` and `config.critic` are not used (the config
-    /// still records them).
+    /// gives the same networks. The config records them as `networks = { custom = "NAME" }`
+    /// with their type names (`MyActor+MyCritic`; [`TrainerBuilder::networks_named`] gives a
+    /// name of yours), and without `[actor]` or `[critic]`, which they do not use.
     pub fn networks<P2: PolicyNetwork, V2: ValueNetwork>(
         self,
         make: impl FnOnce(&NetworkShape) -> (P2, V2) + 'static,
     ) -> TrainerBuilder<P2, V2, U> {
+        let name = crate::config::networks_name_of::<P2, V2>();
+        self.networks_named(&name, make)
+    }
+
+    /// [`TrainerBuilder::networks`], recorded under `name` (`networks = { custom = "name" }`):
+    /// a resume must give networks of the same name.
+    pub fn networks_named<P2: PolicyNetwork, V2: ValueNetwork>(
+        mut self,
+        name: &str,
+        make: impl FnOnce(&NetworkShape) -> (P2, V2) + 'static,
+    ) -> TrainerBuilder<P2, V2, U> {
+        self.config.networks = crate::config::Networks::Custom(name.to_string());
         TrainerBuilder {
             config: self.config,
             envs: self.envs,
@@ -103,6 +126,8 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> TrainerBu
             update: self.update,
             rule_given: self.rule_given,
             error: self.error,
+            device: self.device,
+            schedule: self.schedule,
         }
     }
 
@@ -125,7 +150,77 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> TrainerBu
             update: rule,
             rule_given: true,
             error,
+            device: self.device,
+            schedule: self.schedule,
         }
+    }
+
+    /// Computes on `device`, a Burn device of your own (any backend this build has: flex,
+    /// ndarray, wgpu, Vulkan, CUDA, Metal, ROCm, CubeCL's CPU runtime, a wgpu device of your
+    /// own setup), instead of opening `config.device`. The networks train on its autodiff form
+    /// and roll out on its plain one, whichever form you give. The config records its name
+    /// ([`DeviceSpec::of`](crate::device::DeviceSpec::of)): `given` where it has none, and only
+    /// a program that gives the device again can resume such a run.
+    ///
+    /// critic does not probe a device you give: a backend that has no device on this machine
+    /// fails at the first tensor operation, as in the rest of your program.
+    pub fn device(mut self, device: Device) -> Self {
+        let device = device.without_autodiff();
+        self.config.device = crate::device::DeviceSpec::of(&device);
+        self.device = Some(device);
+        self
+    }
+
+    /// Each network's optimizer: Burn's `AdamConfig` or `AdamWConfig` (betas, epsilon, weight
+    /// decay), or critic's [`OptimizerConfig`](crate::config::OptimizerConfig). The config
+    /// records them (`[policy_optimizer]`, `[value_optimizer]`, and Burn's epsilon as
+    /// `adam_epsilon`), so a resume must give the same. Adam without weight decay steps with
+    /// critic's one-pass kernel on flex (the same bits as Burn's Adam); the rest with Burn's
+    /// optimizers. Refused at [`TrainerBuilder::build`]: AMSGrad, Burn's own gradient clipping
+    /// (critic clips, `max_grad_norm`), cautious weight decay, and two different epsilons.
+    pub fn optimizers(
+        mut self,
+        policy: impl crate::config::OptimizerChoice,
+        value: impl crate::config::OptimizerChoice,
+    ) -> Self {
+        let (policy, value) = match (policy.settings(), value.settings()) {
+            (Ok(p), Ok(v)) => (p, v),
+            (Err(e), _) | (_, Err(e)) => {
+                self.error = Some(ConfigError::Invalid(e).into());
+                return self;
+            }
+        };
+        match (policy.1, value.1) {
+            (Some(a), Some(b)) if a != b => {
+                self.error = Some(
+                    ConfigError::Invalid(format!(
+                        "the two optimizers have the epsilons {a} and {b}; critic keeps one \
+                         (adam_epsilon): give both the same"
+                    ))
+                    .into(),
+                );
+                return self;
+            }
+            (Some(eps), _) | (None, Some(eps)) => self.config.adam_epsilon = eps,
+            (None, None) => {}
+        }
+        self.config.policy_optimizer = policy.0;
+        self.config.value_optimizer = value.0;
+        self
+    }
+
+    /// A learning-rate schedule of your own, recorded as `lr_schedule = { custom = "name" }`:
+    /// `factor(i, n)` multiplies `policy_lr` and `value_lr` at iteration `i` (from 1) of `n`.
+    /// It must depend on `i` and `n` alone, so that a resumed run keeps it; a resume must give
+    /// a schedule of the same name.
+    pub fn lr_schedule(
+        mut self,
+        name: &str,
+        factor: impl Fn(u64, u64) -> f64 + Send + Sync + 'static,
+    ) -> Self {
+        self.config.lr_schedule = crate::config::LrSchedule::Custom(name.to_string());
+        self.schedule = Some(std::sync::Arc::new(factor));
+        self
     }
 
     /// The config the trainer will have (with a rule of your own in `algo`).
@@ -144,14 +239,47 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> TrainerBu
         if let Some(error) = self.error {
             return Err(error);
         }
-        let config = self.config;
+        let mut config = self.config;
+        if let Some(device) = &self.device {
+            // Also after a resume put the saved config in.
+            config.device = crate::device::DeviceSpec::of(device);
+        }
         if let Algo::Custom(custom) = &config.algo
             && !self.rule_given
         {
             return Err(ConfigError::Invalid(custom.not_built_in()).into());
         }
         config.validate()?;
-        let device = config.device.open().map_err(TrainError::Device)?;
+        if let (NetworkFactory::Config(_), crate::config::Networks::Custom(name)) =
+            (&self.networks, &config.networks)
+        {
+            return Err(ConfigError::Invalid(format!(
+                "the config trains networks of a program's own (networks = {{ custom = \"{name}\" }}), \
+                 which critic cannot build; give them to TrainerBuilder::networks (or \
+                 networks_named), or set networks = \"mlp\" for critic's own"
+            ))
+            .into());
+        }
+        if let (crate::config::LrSchedule::Custom(name), None) =
+            (&config.lr_schedule, &self.schedule)
+        {
+            return Err(ConfigError::Invalid(format!(
+                "lr_schedule = {{ custom = \"{name}\" }} is a schedule of a program's own; give \
+                 it to TrainerBuilder::lr_schedule, or choose \"constant\", \"linear\" or \
+                 \"cosine\""
+            ))
+            .into());
+        }
+        let names = self.update.scalar_names();
+        for (i, name) in names.iter().enumerate() {
+            if let Some(problem) = crate::run::progress::rule_column_problem(name, &names[..i]) {
+                return Err(ConfigError::Invalid(problem).into());
+            }
+        }
+        let device = match self.device {
+            Some(device) => device,
+            None => config.device.open().map_err(TrainError::Device)?,
+        };
         let (envs, eval_env) = match (self.envs, self.eval_env) {
             (Some(envs), EvalEnv::Given(env)) => (envs, Some(env)),
             (Some(envs), _) => (envs, None),
@@ -165,7 +293,10 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> TrainerBu
                 (envs, eval)
             }
         };
-        Trainer::assemble(config, envs, eval_env, device, self.networks, self.update)
+        let mut trainer =
+            Trainer::assemble(config, envs, eval_env, device, self.networks, self.update)?;
+        trainer.schedule = self.schedule;
+        Ok(trainer)
     }
 }
 
@@ -230,6 +361,7 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
         let train_device = device.clone().autodiff();
         let shape = NetworkShape {
             obs_dim,
+            observation_space: obs_space.clone(),
             action_space: action_space.clone(),
             device: train_device.clone(),
         };
@@ -251,9 +383,15 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
             config.value_lr,
             config.adam_epsilon,
             config.max_grad_norm,
+        )
+        .with_optimizers(
+            &config.policy_optimizer,
+            &config.value_optimizer,
+            config.adam_epsilon,
         );
         agent.normalize_advantages = config.normalize_advantages;
         agent.entropy_coef = config.entropy_coef;
+        agent.fused_kernels = config.fused_kernels;
 
         let mut normalizer = ObsNormalizer::new(obs_dim);
         normalizer.clip = config.obs_clip;
@@ -283,6 +421,9 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
             pool,
             critic_pool,
             ahead: None,
+            rollouts_collected: 0,
+            pending_rollout: None,
+            schedule: None,
         })
     }
 }

@@ -30,7 +30,7 @@ pub mod reward_norm;
 mod rollout;
 mod state;
 
-pub use builder::TrainerBuilder;
+pub use builder::{LrScheduleFn, TrainerBuilder};
 use rollout::{Ahead, Collected, collect};
 use state::LastLosses;
 pub use state::RestoreReport;
@@ -40,7 +40,7 @@ use std::collections::VecDeque;
 use std::time::Instant;
 
 use burn::tensor::{Device, Tensor, TensorData};
-use critic_envs::{Env, ObsNormalizer, VecEnv};
+use critic_envs::{Env, EpisodeStats, ObsNormalizer, VecEnv};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
@@ -124,6 +124,51 @@ pub struct Trainer<P = Actor, V = Critic, U = Algo> {
     critic_pool: Option<std::sync::Arc<rayon::ThreadPool>>,
     /// The next iteration's rollout, collected during the last iteration's critic steps.
     ahead: Option<Ahead>,
+    /// Rollouts [`Trainer::collect`] returned so far (numbering them).
+    rollouts_collected: u64,
+    /// The number of the rollout collected and not yet trained on, if any.
+    pending_rollout: Option<u64>,
+    /// The learning-rate schedule of the program's own (`lr_schedule = { custom = .. }`).
+    schedule: Option<builder::LrScheduleFn>,
+}
+
+/// A rollout that [`Trainer::collect`] returned, for [`Trainer::update`]: `num_steps` steps of
+/// every env with the policy as it was, held in the trainer's buffer ([`Trainer::buffer`]).
+pub struct Rollout {
+    collected: Collected,
+    /// Which of the trainer's rollouts this is, from 1.
+    number: u64,
+    /// Seconds it took to collect (with `overlap`, during the last update's critic steps).
+    pub seconds: f64,
+}
+
+impl Rollout {
+    /// The episodes that ended during the rollout, in the order they ended (raw returns).
+    pub fn episodes(&self) -> &[EpisodeStats] {
+        &self.collected.episodes
+    }
+
+    /// Mean raw return of the episodes that ended, if any did.
+    pub fn mean_return(&self) -> Option<f64> {
+        self.mean(|e| e.episode_return)
+    }
+
+    /// Mean length of the episodes that ended, if any did.
+    pub fn mean_length(&self) -> Option<f64> {
+        self.mean(|e| e.length as f64)
+    }
+
+    fn mean(&self, of: impl Fn(&EpisodeStats) -> f64) -> Option<f64> {
+        let episodes = self.episodes();
+        (!episodes.is_empty()).then(|| episodes.iter().map(of).sum::<f64>() / episodes.len() as f64)
+    }
+}
+
+/// What [`Trainer::update`] measured, with what an iteration reports besides.
+struct Updated {
+    stats: UpdateStats,
+    explained_variance: Option<f64>,
+    seconds: f64,
 }
 
 impl Trainer {
@@ -148,6 +193,17 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
     /// The policy's gradient steps per iteration ([`PolicyUpdate::policy_steps`]).
     pub fn policy_steps_per_iteration(&self) -> u64 {
         self.update.policy_steps(self.config.batch_size())
+    }
+
+    /// The device the trainer computes on (its plain form; the networks train on its
+    /// autodiff form): `config.device` opened, or the one given to [`TrainerBuilder::device`].
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
+    /// The names of the update rule's own scalars ([`PolicyUpdate::scalar_names`]).
+    pub fn scalar_names(&self) -> Vec<String> {
+        self.update.scalar_names()
     }
 
     /// The run's config.
@@ -203,15 +259,67 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
         Ok(())
     }
 
-    /// One iteration: rollout, values and GAE, update (and evaluation when due), in the run's
-    /// thread pool; returns when the iteration has finished.
+    /// One iteration: [`Trainer::collect`], then [`Trainer::update`], then an evaluation when
+    /// one is due, in the run's thread pool; returns when the iteration has finished.
     ///
     /// With `overlap`, the next iteration's rollout may have been collected by then (see the
     /// module's documentation); [`Trainer::save_checkpoint`] saves the trainer as it was at the
     /// end of this iteration all the same.
     pub fn iteration(&mut self) -> Result<IterationStats, TrainError> {
         let pool = self.pool.clone();
-        pool.install(|| self.iteration_in_pool())
+        pool.install(|| {
+            let start = Instant::now();
+            let rollout = self.collect_in_pool()?;
+            let done = self.update_in_pool(&rollout)?;
+            let iteration_seconds = start.elapsed().as_secs_f64();
+            let eval = self.evaluate_if_due()?;
+            Ok(IterationStats {
+                iteration: self.iteration,
+                env_steps: self.env_steps,
+                episodes: rollout.episodes().len(),
+                episode_return: rollout.mean_return(),
+                episode_length: rollout.mean_length(),
+                explained_variance: done.explained_variance,
+                update: done.stats,
+                eval,
+                // This call's time (evaluation aside): with overlap, the next iteration's
+                // rollout instead of this one's, which the previous call collected.
+                steps_per_second: self.config.batch_size() as f64 / iteration_seconds,
+                rollout_seconds: rollout.seconds,
+                update_seconds: done.seconds,
+                resident_bytes: crate::memory::resident_bytes(),
+            })
+        })
+    }
+
+    /// The first half of an iteration: `num_steps` steps of every env with the current
+    /// stochastic policy, into the trainer's buffer ([`Trainer::buffer`]), for
+    /// [`Trainer::update`]. The envs' observations, the observation and reward normalisers,
+    /// the action RNG and the env step count move on with it.
+    ///
+    /// With `overlap`, the last [`Trainer::update`] may have collected this rollout already,
+    /// while the critic took its steps; then this returns that one (the same rollout).
+    /// Call [`Trainer::update`] with the rollout before collecting another one.
+    pub fn collect(&mut self) -> Result<Rollout, TrainError> {
+        let pool = self.pool.clone();
+        pool.install(|| self.collect_in_pool())
+    }
+
+    /// The second half of an iteration, on the rollout the last [`Trainer::collect`] returned:
+    /// the critic's values (one forward, before the update), GAE, then the update rule's
+    /// steps. It frees what the steps left in Burn's autodiff graph, so a loop of your own
+    /// keeps flat memory; [`Trainer::iteration`] is this, [`Trainer::collect`] and an
+    /// evaluation.
+    pub fn update(&mut self, rollout: &Rollout) -> Result<UpdateStats, TrainError> {
+        let pool = self.pool.clone();
+        pool.install(|| self.update_in_pool(rollout))
+            .map(|done| done.stats)
+    }
+
+    /// The trainer's rollout buffer: after [`Trainer::collect`], the rollout's observations,
+    /// actions, rewards and episode ends; after [`Trainer::update`], its values as well.
+    pub fn buffer(&self) -> &RolloutBuffer {
+        &self.buffer
     }
 
     /// Whether the next iteration's rollout has been collected already (`overlap`).
@@ -231,9 +339,18 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
         Ok(())
     }
 
-    fn iteration_in_pool(&mut self) -> Result<IterationStats, TrainError> {
+    /// [`Trainer::collect`], in the run's thread pool.
+    fn collect_in_pool(&mut self) -> Result<Rollout, TrainError> {
+        if self.pending_rollout.is_some() {
+            return Err(TrainError::CallOrder(
+                "Trainer::collect was called again before Trainer::update trained on the \
+                 rollout it returned; call update(&rollout) first (each rollout is trained on \
+                 once)"
+                    .into(),
+            ));
+        }
         let start = Instant::now();
-        let (collected, rollout_seconds) = match self.ahead.take() {
+        let (collected, seconds) = match self.ahead.take() {
             Some(ahead) => (ahead.collected?, ahead.seconds),
             None => {
                 let actor = self.agent.actor.valid();
@@ -249,10 +366,33 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
                 (collected, start.elapsed().as_secs_f64())
             }
         };
+        self.take_over(&collected);
+        self.rollouts_collected += 1;
+        self.pending_rollout = Some(self.rollouts_collected);
+        Ok(Rollout {
+            collected,
+            number: self.rollouts_collected,
+            seconds,
+        })
+    }
 
+    /// [`Trainer::update`], in the run's thread pool.
+    fn update_in_pool(&mut self, rollout: &Rollout) -> Result<Updated, TrainError> {
+        if self.pending_rollout != Some(rollout.number) {
+            return Err(TrainError::CallOrder(format!(
+                "Trainer::update was given rollout {} of this trainer, but {}; call \
+                 Trainer::collect and give update the rollout it returns, once",
+                rollout.number,
+                match self.pending_rollout {
+                    Some(n) => format!("the rollout to train on now is rollout {n}"),
+                    None => "no rollout is waiting (it was trained on already)".to_string(),
+                }
+            )));
+        }
+        self.pending_rollout = None;
         let update_start = Instant::now();
-        let (episodes, episode_return, episode_length) = self.take_over(&collected);
-        let last_values = self.values(&collected);
+        let collected = &rollout.collected;
+        let last_values = self.values(collected);
         let adv = self
             .buffer
             .advantages(&last_values, self.config.gamma, self.config.gae_lambda);
@@ -264,9 +404,10 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
             &adv.returns,
             &self.device.clone().autodiff(),
         );
-        if self.config.anneal_lr {
+        if self.config.schedule() != crate::config::LrSchedule::Constant {
+            let custom = |i, n| self.schedule.as_ref().map_or(1.0, |f| f(i, n));
             (self.agent.policy_lr, self.agent.value_lr) =
-                self.config.learning_rates(self.iteration + 1);
+                self.config.learning_rates_with(self.iteration + 1, custom);
         }
         let algo = &self.update;
         let plan = algo.plan(batch.len, &mut self.update_rng);
@@ -325,60 +466,72 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
         // The update's optimizer steps left dead nodes in Burn's autodiff graph; free them
         // (memory would otherwise grow with every iteration).
         crate::nn::release_graph(&self.device);
-        let update =
+        let stats =
             UpdateStats::of_halves(actor_stats, critic_stats).map_err(|e| self.non_finite(e))?;
-        let update_seconds = update_start.elapsed().as_secs_f64();
+        self.check_scalars(&stats)?;
         self.last_losses = Some(LastLosses {
             iteration: self.iteration + 1,
-            value_loss_before: update.value_loss_before,
-            value_loss_after: update.value_loss_after,
-            policy_loss: update.policy_loss,
+            value_loss_before: stats.value_loss_before,
+            value_loss_after: stats.value_loss_after,
+            policy_loss: stats.policy_loss,
         });
-
         self.iteration += 1;
-        let iteration_seconds = start.elapsed().as_secs_f64();
+        Ok(Updated {
+            stats,
+            explained_variance,
+            seconds: update_start.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// An evaluation of the current policy when one is due after the iteration just done
+    /// (every `eval_every` env steps, and at the end).
+    fn evaluate_if_due(&mut self) -> Result<Option<EvalStats>, TrainError> {
+        let batch_size = self.config.batch_size() as u64;
         let due = self.config.eval_every > 0
             && (crossed(self.env_steps, batch_size, self.config.eval_every) || self.is_done());
-        let eval = match &mut self.eval_env {
-            Some(env) if due => {
-                let normalizer = self
-                    .config
-                    .normalize_observations
-                    .then_some(&self.normalizer);
-                let seed = self.config.seed.wrapping_add(1_000_003);
-                let max_steps = self.config.eval_step_cap(env.max_episode_steps());
-                Some(evaluate(
-                    env.as_mut(),
-                    &self.agent.actor.valid(),
-                    &self.agent.critic.valid(),
-                    normalizer,
-                    &self.device,
-                    EvalSettings {
-                        episodes: self.config.eval_episodes,
-                        seed,
-                        gamma: self.config.gamma,
-                        max_steps,
-                    },
-                )?)
-            }
-            _ => None,
+        let Some(env) = self.eval_env.as_mut().filter(|_| due) else {
+            return Ok(None);
         };
-        Ok(IterationStats {
-            iteration: self.iteration,
-            env_steps: self.env_steps,
-            episodes,
-            episode_return,
-            episode_length,
-            explained_variance,
-            update,
-            eval,
-            // This call's time (evaluation aside): with overlap, the next iteration's rollout
-            // instead of this one's, which the previous call collected.
-            steps_per_second: self.config.batch_size() as f64 / iteration_seconds,
-            rollout_seconds,
-            update_seconds,
-            resident_bytes: crate::memory::resident_bytes(),
-        })
+        let normalizer = self
+            .config
+            .normalize_observations
+            .then_some(&self.normalizer);
+        let seed = self.config.seed.wrapping_add(1_000_003);
+        let max_steps = self.config.eval_step_cap(env.max_episode_steps());
+        Ok(Some(evaluate(
+            env.as_mut(),
+            &self.agent.actor.valid(),
+            &self.agent.critic.valid(),
+            normalizer,
+            &self.device,
+            EvalSettings {
+                episodes: self.config.eval_episodes,
+                seed,
+                gamma: self.config.gamma,
+                max_steps,
+            },
+        )?))
+    }
+
+    /// The rule's own scalars of an update, each one it declared
+    /// ([`PolicyUpdate::scalar_names`]): the columns a run's `progress.csv` has for them.
+    fn check_scalars(&self, stats: &UpdateStats) -> Result<(), TrainError> {
+        let names = self.update.scalar_names();
+        match stats.scalars.iter().find(|(name, _)| !names.contains(name)) {
+            Some((name, _)) => Err(TrainError::Config(crate::config::ConfigError::Invalid(
+                format!(
+                    "the update rule reported the scalar `{name}`, which its scalar_names() \
+                     does not list ({}); list every scalar it reports, so that progress.csv has \
+                     a column for it",
+                    if names.is_empty() {
+                        "it lists none".to_string()
+                    } else {
+                        names.join(", ")
+                    }
+                ),
+            ))),
+            None => Ok(()),
+        }
     }
 
     /// The error of a non-finite update in the iteration under way.

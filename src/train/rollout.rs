@@ -133,26 +133,19 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
         )
     }
 
-    /// Takes over the state a rollout moved to; returns its episode count, mean return and
-    /// mean length.
-    pub(super) fn take_over(&mut self, collected: &Collected) -> (usize, Option<f64>, Option<f64>) {
+    /// Takes over the state a rollout moved to.
+    pub(super) fn take_over(&mut self, collected: &Collected) {
         self.obs.clone_from(&collected.obs);
         self.normalizer = collected.normalizer.clone();
         self.action_rng = collected.action_rng.clone();
         self.reward_normalizer
             .clone_from(&collected.reward_normalizer);
         self.env_steps += self.config.batch_size() as u64;
-        let (mut ret_sum, mut len_sum) = (0.0, 0.0);
         for ep in &collected.episodes {
-            ret_sum += ep.episode_return;
-            len_sum += ep.length as f64;
             if self.recent_returns.len() == RECENT_EPISODES {
                 self.recent_returns.pop_front();
             }
             self.recent_returns.push_back(ep.episode_return);
         }
-        let count = collected.episodes.len();
-        let mean = |s: f64| (count > 0).then(|| s / count as f64);
-        (count, mean(ret_sum), mean(len_sum))
     }
 }

@@ -33,6 +33,13 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
     ///
     /// Refuses to write non-finite parameters or statistics.
     pub fn save_checkpoint(&self, dir: &Path) -> Result<(), TrainError> {
+        if let Some(n) = self.pending_rollout {
+            return Err(TrainError::CallOrder(format!(
+                "cannot save a checkpoint between Trainer::collect and Trainer::update: \
+                 rollout {n} was collected and not trained on yet; save after update(&rollout) \
+                 (or before collect)"
+            )));
+        }
         std::fs::create_dir_all(dir).map_err(|e| TrainError::io("create", dir, e))?;
         ckpt::write_new(
             &dir.join(ckpt::CONFIG_FILE),
@@ -235,6 +242,7 @@ impl<P: PolicyNetwork, V: ValueNetwork, U: PolicyUpdate + Send + Sync> Trainer<P
 
         // Everything is read and checked: now change the trainer.
         self.ahead = None;
+        self.pending_rollout = None;
         let fresh_seed = self
             .config
             .seed

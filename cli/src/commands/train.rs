@@ -48,8 +48,8 @@ struct Cli {
     /// than the run's, extend it). Other flags must agree with the run's config.toml.
     #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["evaluate", "print_config"])]
     resume: Option<PathBuf>,
-    /// Backend to compute on: flex (default; or cpu), ndarray, wgpu, wgpu:cpu, wgpu:N, cuda,
-    /// cuda:N (the last ones need their cargo feature).
+    /// Backend to compute on: flex (default; or cpu), ndarray, wgpu, wgpu:cpu, wgpu:N, vulkan,
+    /// vulkan:cpu, vulkan:N, cuda, cuda:N (all but flex need their cargo feature).
     #[arg(long, value_name = "DEVICE")]
     device: Option<String>,
     /// Threads the envs step on (0: one per core; 1: in the training thread). Only the speed
