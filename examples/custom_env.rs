@@ -1,6 +1,6 @@
 //! Bring your own env: register it by name, and it gets what critic's own envs get: a run
 //! folder (`progress.csv`, TensorBoard events, crash-safe checkpoints), exact resume,
-//! evaluation and `Policy::load`. A binary that registers it and calls `critic_cli::main()`
+//! evaluation and `TrainedPolicy::load`. A binary that registers it and calls `critic_cli::main()`
 //! gets the whole command line for it too, sweeps included (see `cli/examples/custom_cli.rs`).
 //!
 //! `cargo run --release -p critic --example custom_env`
@@ -10,7 +10,7 @@ mod reach_env;
 
 use std::sync::atomic::AtomicBool;
 
-use critic::{Algo, Policy, TrainConfig, Vpg};
+use critic::{Algo, TrainConfig, TrainedPolicy, Vpg};
 use reach_env::Reach;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -54,7 +54,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         summary.env_steps
     );
 
-    let policy = Policy::load(&out, &burn::tensor::Device::flex())?;
+    let policy = TrainedPolicy::load(&out, &burn::tensor::Device::flex())?;
     let mut env = critic::envs::make("Reach-v0")?;
     let settings = critic::eval::EvalSettings {
         episodes: 5,

@@ -1,5 +1,5 @@
 //! Bring your own networks: a policy and a value network of your own (any Burn module), trained
-//! by critic's VPG-50 on Pendulum, checkpointed, resumed bit for bit and loaded as a `Policy`.
+//! by critic's VPG-50 on Pendulum, checkpointed, resumed bit for bit and loaded as a `TrainedPolicy`.
 //!
 //! `cargo run --release -p critic --example custom_network`
 
@@ -8,7 +8,7 @@ use burn::nn::{LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::tensor::Tensor;
 use burn::tensor::activation::relu;
 use critic::nn::PolicyOutput;
-use critic::{NetworkShape, Policy, PolicyNetwork, TrainConfig, Trainer, ValueNetwork};
+use critic::{NetworkShape, PolicyNetwork, TrainConfig, TrainedPolicy, Trainer, ValueNetwork};
 
 /// A ReLU MLP with a LayerNorm after each hidden layer, widths of your choice per layer.
 #[derive(Module, Debug)]
@@ -96,7 +96,7 @@ impl ValueNetwork for MyCritic {
     }
 }
 
-/// Both networks for `shape`: what `TrainerBuilder::networks` and `Policy::load_with` take.
+/// Both networks for `shape`: what `TrainerBuilder::networks` and `TrainedPolicy::load_with` take.
 pub fn my_networks(shape: &NetworkShape) -> (MyActor, MyCritic) {
     (MyActor::new(shape), MyCritic::new(shape))
 }
@@ -133,8 +133,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     })?;
 
     // The checkpoint as a policy, acting on raw observations.
-    let policy: Policy<MyActor, MyCritic> =
-        Policy::load_with(&dir, &burn::tensor::Device::flex(), my_networks)?;
+    let policy: TrainedPolicy<MyActor, MyCritic> =
+        TrainedPolicy::load_with(&dir, &burn::tensor::Device::flex(), my_networks)?;
     let mut env = critic::envs::make("Pendulum-v1")?;
     let obs = env.reset(Some(0))?.obs;
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);

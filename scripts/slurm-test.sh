@@ -16,7 +16,7 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 print_binary=false
 if [ "${1:-}" = --binary ]; then print_binary=true; shift; fi
-features="${1:-ndarray,wgpu,fault-injection}"
+features="${1:-ndarray,wgpu,fault-injection,rl}"
 
 # The path of tests/slurm.rs's binary, built if need be.
 test_binary() {

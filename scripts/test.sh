@@ -12,7 +12,7 @@
 #
 # The other Burn backends are built in, once, in the same target folder: `ndarray` and `wgpu`
 # are tested (wgpu on Mesa's software Vulkan driver, installed here when missing and the machine
-# allows it; otherwise its tests print SKIPPED with the reason), and `cuda` is type-checked
+# allows it; otherwise its tests print SKIPPED with the reason), and `cuda` and `vulkan` are type-checked
 # (DOCS_RS=1 keeps CubeCL's build script from downloading LLVM).
 #
 # `cargo test` runs with --no-fail-fast, so that one failing test binary does not hide the
@@ -75,7 +75,7 @@ if ! ls /usr/share/vulkan/icd.d/lvp_icd.*.json >/dev/null 2>&1; then
 fi
 
 # fault-injection: the crash-safety tests kill runs at exact points (src/fault.rs).
-features="ndarray,wgpu,fault-injection"
+features="ndarray,wgpu,fault-injection,rl"
 cargo test --release --workspace --features "$features" --no-run
 # `critic sweep --launcher slurm` against a real one-node Slurm (SKIPPED without root/apt-get),
 # beside the rest of the suite: its tests mostly wait for Slurm, and their runs are paced
@@ -101,7 +101,7 @@ cargo test --release --workspace --features "$features" --no-fail-fast || { slur
 bash scripts/check-results.sh
 # Without the default features too, so that the code without Python and without the other
 # backends is type-checked as well.
-DOCS_RS=1 cargo check --release -p critic-cli --no-default-features --features cuda
+DOCS_RS=1 cargo check --release -p critic-cli --no-default-features --features cuda,vulkan
 # This file is compiled out when the feature is on, so the workspace run above skips it.
 cargo test --release -p critic-envs --no-default-features --test gymnasium_disabled
 cargo build --release --workspace --benches --features "$features"
@@ -115,9 +115,12 @@ done
 # The API docs build without a warning (broken or private links), with the library's default
 # features and with all of its env and figure features.
 RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p critic -p critic-envs
-RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p critic --features plots,gymnasium,mujoco
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p critic --features plots,gymnasium,mujoco,rl
 # A crate of its own, outside the workspace, takes critic with its default features.
 bash scripts/dependent-test.sh
+# The three crates package for crates.io (critic-envs, critic, critic-cli; the verify build
+# would build Burn's stack again, so it is left to a release by hand).
+cargo package --no-verify --allow-dirty --workspace
 slurm_done
 
 # Without Python support (this replaces target/release/critic, kept aside and put back below).

@@ -266,10 +266,40 @@ impl DeviceSpec {
 
     /// The device, opened and checked with a small computation, so that a backend without a
     /// device on this machine is refused here with what to install, not later mid-run.
+    ///
+    /// A wgpu or Vulkan adapter that is not there is found by listing the adapters (Burn's
+    /// `Device::enumerate`), without starting the backend or unwinding a panic; the test
+    /// computation then catches what the listing cannot tell (a driver that fails to start,
+    /// and a CUDA device, which Burn reports by panicking).
     pub fn open(&self) -> Result<Device, DeviceError> {
         let device = self.device()?;
         if *self == DeviceSpec::Flex {
             return Ok(device);
+        }
+        #[cfg(feature = "wgpu")]
+        if let Some(listed) = self.listed_adapters() {
+            let present = match self {
+                DeviceSpec::Wgpu(WgpuAdapter::Default)
+                | DeviceSpec::Vulkan(WgpuAdapter::Default) => !listed.is_empty(),
+                _ => listed.contains(&device),
+            };
+            if !present {
+                let names: Vec<String> = listed
+                    .iter()
+                    .map(|d| match DeviceSpec::of(d) {
+                        DeviceSpec::Given => format!("{d:?}"),
+                        spec => format!("`{spec}`"),
+                    })
+                    .collect();
+                return Err(self.unavailable(format!(
+                    "wgpu lists no such adapter (it lists {})",
+                    if names.is_empty() {
+                        "none".to_string()
+                    } else {
+                        names.join(", ")
+                    }
+                )));
+            }
         }
         let probe = device.clone();
         // Backends report a missing device by panicking; keep that panic's message for ours,
@@ -285,6 +315,19 @@ impl DeviceSpec {
                 Err(self
                     .unavailable(reason.unwrap_or_else(|| "the backend failed to start".into())))
             }
+        }
+    }
+
+    /// The adapters wgpu lists for this device's graphics API (`None` where this is not a wgpu
+    /// or Vulkan device).
+    #[cfg(feature = "wgpu")]
+    fn listed_adapters(&self) -> Option<Vec<Device>> {
+        use burn::tensor::DeviceType;
+        match self {
+            DeviceSpec::Wgpu(_) => Some(Device::enumerate(DeviceType::Wgpu).into_vec()),
+            #[cfg(feature = "vulkan")]
+            DeviceSpec::Vulkan(_) => Some(Device::enumerate(DeviceType::Vulkan).into_vec()),
+            _ => None,
         }
     }
 

@@ -38,7 +38,7 @@
 //! Cargo features (none by default: pure-Rust envs on the flex CPU backend, no Python, no
 //! libmujoco): `gymnasium` (Gymnasium envs through an embedded Python), `mujoco` (native
 //! MuJoCo envs, linking libmujoco), `ndarray`, `wgpu`, `vulkan`, `cuda` (other Burn backends),
-//! `plots` (figures).
+//! `plots` (figures), `rl` (Burn's RL traits: `critic::burn_rl`).
 #![warn(missing_docs)]
 
 // The Rust code of README.md and docs/library.md compiles (as doctests).
@@ -50,6 +50,8 @@ struct ReadmeDoctests;
 struct LibraryDocDoctests;
 
 pub mod algo;
+#[cfg(feature = "rl")]
+pub mod burn_rl;
 pub mod config;
 pub mod device;
 pub mod error;
@@ -77,6 +79,6 @@ pub use algo::{Algo, PolicyUpdate, Ppo, UpdateRule, Vpg};
 pub use config::{ConfigError, TrainConfig};
 pub use error::{RunFolderProblem, TrainError};
 pub use nn::{NetworkShape, PolicyNetwork, ValueNetwork};
-pub use policy::{ActMode, Policy};
+pub use policy::{ActMode, TrainedPolicy};
 pub use run::{RunSummary, resume, resume_with, run, run_with};
 pub use train::{IterationStats, RestoreReport, Rollout, Trainer, TrainerBuilder};

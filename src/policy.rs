@@ -14,7 +14,7 @@ use crate::nn::{Actor, Critic, NetworkShape, PolicyNetwork, ValueNetwork};
 use crate::run::checkpoint::{self, ACTOR_FILE, CONFIG_FILE, CRITIC_FILE, NORMALIZER_FILE, Spaces};
 use crate::tensor::rows_to_tensor;
 
-/// How [`Policy::act`] chooses an action.
+/// How [`TrainedPolicy::act`] chooses an action.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum ActMode {
     /// The Gaussian mean, or the most likely discrete action.
@@ -24,19 +24,19 @@ pub enum ActMode {
 }
 
 /// Actor, critic and frozen normaliser of a finished (or checkpointed) run: critic's own
-/// networks ([`Policy::load`]) or yours ([`Policy::load_with`]).
-pub struct Policy<P = Actor, V = Critic> {
+/// networks ([`TrainedPolicy::load`]) or yours ([`TrainedPolicy::load_with`]).
+pub struct TrainedPolicy<P = Actor, V = Critic> {
     actor: P,
     critic: V,
-    normalizer: Option<ObsNormalizer>,
+    pub(crate) normalizer: Option<ObsNormalizer>,
     spaces: Spaces,
     obs_dim: usize,
-    device: Device,
+    pub(crate) device: Device,
     /// The checkpoint folder it was loaded from.
     checkpoint: std::path::PathBuf,
 }
 
-impl Policy {
+impl TrainedPolicy {
     /// Loads the policy of the latest complete checkpoint of the run folder `dir` (or of the
     /// checkpoint folder `dir`), onto `device` (a plain device), with critic's own networks
     /// as the run's `config.toml` describes them.
@@ -51,7 +51,7 @@ impl Policy {
     }
 }
 
-impl<P: PolicyNetwork, V: ValueNetwork> Policy<P, V> {
+impl<P: PolicyNetwork, V: ValueNetwork> TrainedPolicy<P, V> {
     /// Loads the policy of a run trained with networks of your own
     /// ([`crate::TrainerBuilder::networks`]): `make` builds them as the run did (the same
     /// architecture; their weights are then read from the checkpoint), on `shape.device`
@@ -78,7 +78,7 @@ impl<P: PolicyNetwork, V: ValueNetwork> Policy<P, V> {
         if let (true, crate::config::Networks::Custom(name)) = (builtin, &config.networks) {
             return Err(TrainError::Mismatch(format!(
                 "{} was trained with networks of a program's own (`{name}`), not critic's MLPs; \
-                 load it with Policy::load_with and the same networks",
+                 load it with TrainedPolicy::load_with and the same networks",
                 dir.display()
             )));
         }

@@ -1,6 +1,6 @@
 //! Networks and update rules of the user's own (the examples' ones) get what critic's own get:
 //! learning to the built-in thresholds (tests/learning.rs), checkpoints that restore bit for
-//! bit, `Policy::load_with`, and a run folder whose config records the rule.
+//! bit, `TrainedPolicy::load_with`, and a run folder whose config records the rule.
 
 #[allow(dead_code)]
 mod common;
@@ -13,7 +13,7 @@ mod custom_update;
 
 use std::sync::atomic::AtomicBool;
 
-use critic::{Policy, TrainConfig, Trainer};
+use critic::{TrainConfig, TrainedPolicy, Trainer};
 use custom_network::{MyActor, MyCritic, my_networks};
 use custom_update::ClippedVpg;
 
@@ -84,8 +84,8 @@ fn networks_of_ones_own_restore_bit_for_bit_and_load_as_a_policy() {
         assert_eq!((a.update, a.episode_return), (b.update, b.episode_return));
     }
     let device = burn::tensor::Device::flex();
-    let policy: Policy<MyActor, MyCritic> =
-        Policy::load_with(&dir.path().join("ckpt"), &device, my_networks).unwrap();
+    let policy: TrainedPolicy<MyActor, MyCritic> =
+        TrainedPolicy::load_with(&dir.path().join("ckpt"), &device, my_networks).unwrap();
     let obs = [0.5, 0.5, 0.1];
     let value = policy.value(&obs).unwrap();
     assert!(value.is_finite(), "{value}");
@@ -98,10 +98,13 @@ fn networks_of_ones_own_restore_bit_for_bit_and_load_as_a_policy() {
         "{saved}"
     );
     // critic's own networks are not these: loading them, or training them, is refused.
-    let err = Policy::load(&dir.path().join("ckpt"), &device)
+    let err = TrainedPolicy::load(&dir.path().join("ckpt"), &device)
         .err()
         .unwrap();
-    assert!(err.to_string().contains("Policy::load_with"), "{err}");
+    assert!(
+        err.to_string().contains("TrainedPolicy::load_with"),
+        "{err}"
+    );
     let saved = TrainConfig::load_complete(&dir.path().join("ckpt/config.toml")).unwrap();
     let err = Trainer::new(saved).err().unwrap().to_string();
     assert!(
@@ -281,7 +284,11 @@ fn an_optimizer_and_schedule_of_ones_own_are_recorded_and_a_resume_must_give_the
     })
     .unwrap();
     let lr = config.policy_lr;
-    assert_eq!(rates, [lr, lr / 2.0], "the schedule's factor of iterations 1 and 2");
+    assert_eq!(
+        rates,
+        [lr, lr / 2.0],
+        "the schedule's factor of iterations 1 and 2"
+    );
     let saved = TrainConfig::load(&out.join("config.toml")).unwrap();
     assert_eq!(saved.adam_epsilon, 1e-7f32 as f64);
     assert_eq!(saved.policy_optimizer.beta_2, 0.99f32 as f64);
@@ -297,7 +304,10 @@ fn an_optimizer_and_schedule_of_ones_own_are_recorded_and_a_resume_must_give_the
         Err(critic::TrainError::ConfigChanged { key, message, .. }) => {
             assert_eq!(key, "value_optimizer.weight_decay", "{message}")
         }
-        other => panic!("expected ConfigChanged, got {:?}", other.map(|s| s.env_steps)),
+        other => panic!(
+            "expected ConfigChanged, got {:?}",
+            other.map(|s| s.env_steps)
+        ),
     }
     let done = critic::resume_with(builder(2 * steps, 0.01), &out, &stop, |_, _| {}).unwrap();
     assert_eq!(done.env_steps, 2 * steps);

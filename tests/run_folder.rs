@@ -5,7 +5,7 @@ use std::sync::atomic::AtomicBool;
 
 use critic::envs::{Action, Env};
 use critic::run::progress::COLUMNS;
-use critic::{ActMode, Policy, RunFolderProblem, TrainConfig, TrainError, run};
+use critic::{ActMode, RunFolderProblem, TrainConfig, TrainError, TrainedPolicy, run};
 use rand::SeedableRng;
 
 fn short(algo: &str, env: &str) -> TrainConfig {
@@ -87,7 +87,8 @@ fn a_run_folder_holds_everything_and_loads_back_into_the_trained_policy() {
     assert_eq!(lines[0], COLUMNS.join(","));
     assert_eq!(lines.len(), 4);
 
-    let policy = Policy::load(&out, &critic::device::DeviceSpec::Flex.device().unwrap()).unwrap();
+    let policy =
+        TrainedPolicy::load(&out, &critic::device::DeviceSpec::Flex.device().unwrap()).unwrap();
     let mut env = critic::envs::make("Pendulum-v1").unwrap();
     env.reset(Some(3)).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
@@ -133,7 +134,8 @@ fn a_discrete_policy_loads_and_matches_the_trained_one() {
         |trainer, _| trained = Some(trained_outputs(trainer, &obs)),
     )
     .unwrap();
-    let policy = Policy::load(&out, &critic::device::DeviceSpec::Flex.device().unwrap()).unwrap();
+    let policy =
+        TrainedPolicy::load(&out, &critic::device::DeviceSpec::Flex.device().unwrap()).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
     let (want_action, want_value) = trained.unwrap();
     assert_eq!(
@@ -186,7 +188,7 @@ fn a_stop_request_ends_the_run_with_a_checkpoint() {
     .unwrap();
     assert!(summary.stopped_early);
     assert_eq!(summary.iterations, 1);
-    assert!(Policy::load(&out, &critic::device::DeviceSpec::Flex.device().unwrap()).is_ok());
+    assert!(TrainedPolicy::load(&out, &critic::device::DeviceSpec::Flex.device().unwrap()).is_ok());
     let status = critic::run::read_status(&out).unwrap();
     assert_eq!(status.state, critic::run::RunState::Stopped);
     assert_eq!(status.checkpoint_iteration, 1);
@@ -220,7 +222,7 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
                 std::fs::remove_file(&sums).unwrap();
                 critic::run::checksums::seal(&checkpoint).unwrap();
             }
-            let err = Policy::load(&out, &device)
+            let err = TrainedPolicy::load(&out, &device)
                 .err()
                 .unwrap_or_else(|| panic!("a {what} actor loads"));
             assert!(
@@ -241,15 +243,15 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
     std::fs::write(&actor, &bytes).unwrap();
     std::fs::remove_file(&sums).unwrap();
     critic::run::checksums::seal(&checkpoint).unwrap();
-    assert!(Policy::load(&out, &device).is_ok());
+    assert!(TrainedPolicy::load(&out, &device).is_ok());
     std::fs::write(checkpoint.join("extra.bin"), b"copied in").unwrap();
-    let err = Policy::load(&out, &device)
+    let err = TrainedPolicy::load(&out, &device)
         .err()
         .expect("an unlisted file loads");
     assert!(err.to_string().contains("extra.bin is not listed"), "{err}");
     std::fs::remove_file(checkpoint.join("extra.bin")).unwrap();
     std::fs::remove_file(&sums).unwrap();
-    let err = Policy::load(&out, &device)
+    let err = TrainedPolicy::load(&out, &device)
         .err()
         .expect("a checkpoint without checksums loads");
     assert!(
@@ -274,7 +276,7 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
     };
     std::fs::copy(other_actor, &actor).unwrap();
     reseal();
-    let err = Policy::load(&out, &device)
+    let err = TrainedPolicy::load(&out, &device)
         .err()
         .expect("an actor of another architecture loads");
     assert!(matches!(err, TrainError::Corrupt { .. }), "{err:?}");
@@ -287,7 +289,7 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
     std::fs::write(checkpoint.join("normalizer.json"), "{\"stats\": 3}").unwrap();
     std::fs::write(&actor, &bytes).unwrap();
     reseal();
-    let err = Policy::load(&out, &device)
+    let err = TrainedPolicy::load(&out, &device)
         .err()
         .expect("a bad normaliser loads")
         .to_string();
@@ -295,7 +297,7 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
 
     std::fs::remove_file(checkpoint.join("critic.bpk")).unwrap();
     reseal();
-    let err = Policy::load(&out, &device)
+    let err = TrainedPolicy::load(&out, &device)
         .err()
         .expect("a missing critic loads")
         .to_string();
@@ -304,7 +306,7 @@ fn corrupt_or_missing_checkpoints_give_errors_that_name_the_file() {
         "{err}"
     );
 
-    let err = Policy::load(dir.path(), &device)
+    let err = TrainedPolicy::load(dir.path(), &device)
         .err()
         .expect("a folder that is not a run loads");
     assert!(

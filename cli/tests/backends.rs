@@ -62,7 +62,7 @@ fn ndarray_vpg_50_balances_cartpole_like_flex() {
 mod wgpu {
     use super::*;
     use critic::device::WgpuAdapter;
-    use critic::{ActMode, Policy};
+    use critic::{ActMode, TrainedPolicy};
     use rand::SeedableRng;
 
     const WGPU: DeviceSpec = DeviceSpec::Wgpu(WgpuAdapter::Cpu);
@@ -150,8 +150,8 @@ mod wgpu {
             |_, _| {},
         )
         .unwrap();
-        let on_wgpu = Policy::load(&run, &WGPU.open().unwrap()).unwrap();
-        let on_flex = Policy::load(&run, &DeviceSpec::Flex.device().unwrap()).unwrap();
+        let on_wgpu = TrainedPolicy::load(&run, &WGPU.open().unwrap()).unwrap();
+        let on_flex = TrainedPolicy::load(&run, &DeviceSpec::Flex.device().unwrap()).unwrap();
         let mut env = critic::envs::make("Pendulum-v1").unwrap();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         for seed in 0..5 {

@@ -341,7 +341,7 @@ fn a_full_disk_or_a_read_only_folder_fails_cleanly_and_a_copy_resumes() {
         .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
     let device = critic::device::DeviceSpec::Flex.device().unwrap();
-    critic::Policy::load(&copy, &device).expect("the last good checkpoint loads");
+    critic::TrainedPolicy::load(&copy, &device).expect("the last good checkpoint loads");
 
     // On a disk with room, the copy resumes into the same run as an uninterrupted one.
     let summary = critic::resume(&config, &copy, &AtomicBool::new(false), |_, _| {}).unwrap();
@@ -561,9 +561,11 @@ mod gymnasium {
             }
             let latest = critic::run::checkpoint::latest(&run).unwrap().unwrap();
             assert_eq!(critic::run::checkpoint::iteration_of(&latest), Some(9));
-            let policy =
-                critic::Policy::load(&run, &critic::device::DeviceSpec::Flex.device().unwrap())
-                    .unwrap();
+            let policy = critic::TrainedPolicy::load(
+                &run,
+                &critic::device::DeviceSpec::Flex.device().unwrap(),
+            )
+            .unwrap();
             assert!(policy.value(&[0.1, 0.2, 0.3]).unwrap().is_finite());
             assert_eq!(
                 critic::run::read_status(&run).unwrap().state,

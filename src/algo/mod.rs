@@ -338,6 +338,18 @@ impl<'de> Deserialize<'de> for Algo {
     }
 }
 
+impl From<Vpg> for Algo {
+    fn from(vpg: Vpg) -> Self {
+        Algo::Vpg(vpg)
+    }
+}
+
+impl From<Ppo> for Algo {
+    fn from(ppo: Ppo) -> Self {
+        Algo::Ppo(ppo)
+    }
+}
+
 impl Algo {
     /// `"vpg"`, `"ppo"`, or a custom rule's name.
     pub fn name(&self) -> &str {

@@ -48,6 +48,33 @@ impl Default for Ppo {
 }
 
 impl Ppo {
+    /// The paper's PPO settings ([`Default`]); Burn's builder style:
+    /// `Ppo::new().with_minibatch_size(512).with_epochs(2)`.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// With `epochs` passes over the batch.
+    pub fn with_epochs(self, epochs: usize) -> Self {
+        Self { epochs, ..self }
+    }
+
+    /// With minibatches of `minibatch_size` transitions.
+    pub fn with_minibatch_size(self, minibatch_size: usize) -> Self {
+        Self {
+            minibatch_size,
+            ..self
+        }
+    }
+
+    /// With the clip range `clip_epsilon`.
+    pub fn with_clip_epsilon(self, clip_epsilon: f64) -> Self {
+        Self {
+            clip_epsilon,
+            ..self
+        }
+    }
+
     /// The most epochs an iteration may take.
     pub const MAX_EPOCHS: usize = 1_000;
 

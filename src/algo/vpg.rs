@@ -36,6 +36,16 @@ impl Default for Vpg {
 }
 
 impl Vpg {
+    /// The paper's VPG-50 ([`Default`]); Burn's builder style: `Vpg::new().with_value_steps(100)`.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// With `value_steps` value steps per iteration.
+    pub fn with_value_steps(self, value_steps: usize) -> Self {
+        Self { value_steps }
+    }
+
     /// The most value steps an iteration may take.
     pub const MAX_VALUE_STEPS: usize = 10_000;
 

@@ -310,6 +310,59 @@ impl TrainConfig {
         self.total_steps.div_ceil(self.batch_size() as u64)
     }
 
+    /// This config on the env `env` (Burn's builder style, beside the serde config).
+    pub fn with_env(self, env: &str) -> Self {
+        Self {
+            env: env.to_string(),
+            ..self
+        }
+    }
+
+    /// This config with the run seed `seed`.
+    pub fn with_seed(self, seed: u64) -> Self {
+        Self { seed, ..self }
+    }
+
+    /// This config training `total_steps` env steps.
+    pub fn with_total_steps(self, total_steps: u64) -> Self {
+        Self {
+            total_steps,
+            ..self
+        }
+    }
+
+    /// This config with the algorithm `algo` (`Vpg::new().with_value_steps(100)`, `Ppo::new()`).
+    pub fn with_algo(self, algo: impl Into<Algo>) -> Self {
+        Self {
+            algo: algo.into(),
+            ..self
+        }
+    }
+
+    /// This config with `policy_optimizer` for the policy network.
+    pub fn with_policy_optimizer(self, policy_optimizer: OptimizerConfig) -> Self {
+        Self {
+            policy_optimizer,
+            ..self
+        }
+    }
+
+    /// This config with `value_optimizer` for the value network.
+    pub fn with_value_optimizer(self, value_optimizer: OptimizerConfig) -> Self {
+        Self {
+            value_optimizer,
+            ..self
+        }
+    }
+
+    /// This config with the learning-rate schedule `lr_schedule`.
+    pub fn with_lr_schedule(self, lr_schedule: LrSchedule) -> Self {
+        Self {
+            lr_schedule,
+            ..self
+        }
+    }
+
     /// The schedule the run follows: `lr_schedule`, or `linear` where `anneal_lr` says so.
     pub fn schedule(&self) -> LrSchedule {
         match (&self.lr_schedule, self.anneal_lr) {

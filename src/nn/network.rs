@@ -3,7 +3,7 @@
 //! The built-in [`Actor`] and [`Critic`] (tanh MLPs) implement them, and so can any Burn
 //! module of yours (`#[derive(Module)]`): give your networks to
 //! [`crate::TrainerBuilder::networks`], and the trainer, its checkpoints, resume and
-//! [`crate::Policy::load_with`] work with them as with the built-in ones. The built-in ones
+//! [`crate::TrainedPolicy::load_with`] work with them as with the built-in ones. The built-in ones
 //! alone have critic's fused CPU kernels (flex); yours train through Burn's autodiff.
 
 use burn::module::Module;

@@ -1,7 +1,7 @@
 //! Checkpoints: every piece of state a run's next iteration depends on, in one folder, and the
 //! crash-safe way a run folder switches from one checkpoint to the next.
 //!
-//! A checkpoint folder is self-contained ([`Policy::load`](crate::Policy::load) and
+//! A checkpoint folder is self-contained ([`TrainedPolicy::load`](crate::TrainedPolicy::load) and
 //! [`Trainer::restore`](crate::Trainer::restore) need nothing else):
 //! - `config.toml`: the run's resolved config;
 //! - `spaces.json`: the observation and action spaces the networks were built for;

@@ -494,7 +494,7 @@ fn evaluate_run(dir: &std::path::Path, cli: &Cli) -> Result<()> {
         Some(d) => DeviceSpec::parse(d).map_err(anyhow::Error::msg)?,
         None => config.device,
     };
-    let policy = critic::Policy::load(dir, &device.open()?)?;
+    let policy = critic::TrainedPolicy::load(dir, &device.open()?)?;
     let mut env = critic::envs::make(&env_name)?;
     let seed = cli.seed.unwrap_or(config.seed.wrapping_add(2_000_003));
     let settings = critic::eval::EvalSettings {
@@ -523,7 +523,7 @@ fn evaluate_run(dir: &std::path::Path, cli: &Cli) -> Result<()> {
 
 /// `--record FILE.gif`: one deterministic episode, rendered offscreen, written as a GIF.
 fn record(
-    policy: &critic::Policy,
+    policy: &critic::TrainedPolicy,
     env_name: &str,
     path: &std::path::Path,
     seed: u64,
