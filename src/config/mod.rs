@@ -145,7 +145,7 @@ pub struct TrainConfig {
     /// the same steps one after the other. A resume may change it.
     pub overlap: bool,
     /// Take the gradients of critic's built-in networks on flex from its fused kernels
-    /// (`critic::flex`: hand-derived, the same bits as Burn's autodiff, about twice as fast).
+    /// (`critic::flex`: hand-derived, the same bits as Burn's autodiff, and faster).
     /// Off, they go through Burn's autodiff of the losses in `critic::algo` (src/algo/), as
     /// networks of your own always do: turn it off to try a loss you changed there. The run is
     /// the same, bit for bit, either way, so a resume may change it.
