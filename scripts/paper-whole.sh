@@ -16,14 +16,15 @@
 #   nice -n 19 bash scripts/paper-whole.sh            # chains A and B side by side, then C
 #   nice -n 19 bash scripts/paper-whole.sh C          # one chain
 #   bash scripts/paper-whole.sh collect               # finished runs into docs/results
-#   bash scripts/paper-whole.sh save                  # unfinished runs into sweep-state/
+#   bash scripts/paper-whole.sh save                  # the sweeps' state into sweep-state/
 #   bash scripts/paper-whole.sh restore               # ... and back into OUT, elsewhere
 #
 # Stop it at any time (every run checkpoints) and run the same command again: finished runs are
 # skipped and the others resume bit for bit. On a machine that does not keep OUT (a fresh one),
-# `save` packs what a resume needs of each unfinished run (config.toml, progress.csv, status,
-# the latest checkpoint, the events file) into sweep-state/paper-whole.tar.gz, a file to
-# commit, and `restore` unpacks it into OUT, where the same command then resumes the runs.
+# `save` packs what a resume needs of each run (config.toml, progress.csv, status, the latest
+# checkpoint, and the events file of an unfinished one) into sweep-state/paper-whole.tar.gz, a
+# file to commit, and `restore` unpacks it into OUT, where the same command then skips the
+# finished runs and resumes the others.
 # OUT (default sweeps/) holds the sweep folders;
 # CRITIC_BIN is the critic binary (keep a copy beside the sweeps, outside the work tree, so that
 # a rebuild does not change it under a running sweep); SEEDS (default 1-3).
@@ -72,8 +73,9 @@ collect() {
 
 state=sweep-state/paper-whole.tar.gz
 
-# The unfinished runs of OUT's sweeps, with what a resume needs: the sweep's own files, and
-# of each run its config, progress, status, events and newest checkpoint (older ones stay).
+# OUT's sweeps as a resume needs them: each sweep's own files, and of each run its config,
+# progress, status and newest checkpoint (older ones stay behind), with its events file while
+# it is unfinished (a finished run's figures come from progress.csv).
 save() {
   local list
   list=$(mktemp)
@@ -81,24 +83,29 @@ save() {
     cd "$OUT"
     for sweep in paper-10m-* ppo-mb512-* value-steps-* ablation-*; do
       [ -d "$sweep/runs" ] || continue
-      find "$sweep" -maxdepth 1 -type f -print
+      find "$sweep" -maxdepth 1 -type f ! -name .lock -print
       for run in "$sweep"/runs/*/; do
         run=${run%/}
-        grep -q '"finished"' "$run/status.json" 2>/dev/null && continue
-        find "$run" -maxdepth 1 -type f ! -name '*.lock' -print
+        if grep -q '"finished"' "$run/status.json" 2>/dev/null; then
+          find "$run" -maxdepth 1 -type f ! -name .lock ! -name 'events.out.tfevents.*' -print
+        else
+          find "$run" -maxdepth 1 -type f ! -name .lock -print
+        fi
         latest=$(cat "$run/checkpoints/latest" 2>/dev/null || true)
-        [ -n "$latest" ] && [ -d "$run/checkpoints/$latest" ] && {
+        if [ -n "$latest" ] && [ -d "$run/checkpoints/$latest" ]; then
           echo "$run/checkpoints/latest"
           find "$run/checkpoints/$latest" -type f -print
-        }
+        fi
       done
     done
   ) > "$list"
   mkdir -p sweep-state
-  tar -C "$OUT" -czf "$state.tmp" -T "$list"
+  # A run under way may append to its progress.csv meanwhile (tar's exit 1): a resume drops
+  # a cut last row.
+  tar -C "$OUT" -czf "$state.tmp" --warning=no-file-changed -T "$list" || [ $? -eq 1 ]
   mv "$state.tmp" "$state"
   rm -f "$list"
-  echo "paper-whole.sh: $(tar -tzf "$state" | grep -c '/status.json$') unfinished run(s) in $state ($(du -h "$state" | cut -f1))"
+  echo "paper-whole.sh: $(tar -tzf "$state" | grep -c '/status.json$') run(s) in $state ($(du -h "$state" | cut -f1))"
 }
 
 restore() {
